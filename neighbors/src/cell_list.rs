@@ -1,0 +1,324 @@
+//! Uniform cell list: the default search.
+
+use crate::search::{ListBuilder, Predicate, dist2, validate};
+use crate::{Dim, DimOps, NeighborError, NeighborList, NeighborSearch, Radius, Real, SearchMode};
+use nalgebra::SVector;
+
+/// Uniform grid of cubic cells of side `r_max / cells_per_radius`.
+///
+/// Particles are bucketed by cell (a counting sort when the grid is dense, a sort of cell keys
+/// when the particles are spread thinly over a large region, e.g. ejecta after a blast) and
+/// their positions copied into cell order. A query visits, for each row of cells along the last
+/// axis, only the cells the sphere of radius `r` can reach, and tests each candidate with the
+/// exact predicate shared by all searches.
+///
+/// `cells_per_radius = 2` (cells of half the radius) is the default; the benchmark
+/// `neighbor_build` compares 1, 2 and 3.
+#[derive(Clone, Debug)]
+pub struct CellList<T: Real, const D: usize> {
+    cells_per_radius: usize,
+    builder: ListBuilder,
+    order: Vec<u32>,
+    sorted: Vec<SVector<T, D>>,
+    cell_of: Vec<u64>,
+    dense_start: Vec<u32>,
+    cursor: Vec<u32>,
+    sparse: Vec<(u64, u32)>,
+    sparse_ids: Vec<u64>,
+    sparse_start: Vec<u32>,
+}
+
+impl<T: Real, const D: usize> Default for CellList<T, D> {
+    fn default() -> Self {
+        Self::with_cells_per_radius(2)
+    }
+}
+
+/// Largest number of cells a grid may address (keys are `u64`).
+const MAX_CELLS: f64 = (1u64 << 62) as f64;
+
+#[derive(Clone, Copy, Debug)]
+struct Grid<const D: usize> {
+    origin: [f64; D],
+    cell: f64,
+    inv_cell: f64,
+    dims: [u64; D],
+    strides: [u64; D],
+    total: u64,
+}
+
+impl<const D: usize> Grid<D> {
+    fn new<T: Real>(points: &[SVector<T, D>], cell: f64) -> Result<Self, NeighborError> {
+        let mut lo = [f64::INFINITY; D];
+        let mut hi = [f64::NEG_INFINITY; D];
+        for p in points {
+            for k in 0..D {
+                let v = p[k].to_f64();
+                lo[k] = lo[k].min(v);
+                hi[k] = hi[k].max(v);
+            }
+        }
+        let mut cell = cell;
+        loop {
+            let cells: Vec<f64> = (0..D)
+                .map(|k| ((hi[k] - lo[k]) / cell).trunc() + 1.0)
+                .collect();
+            let total: f64 = cells.iter().product();
+            if total.is_finite() && total <= MAX_CELLS {
+                let mut dims = [0u64; D];
+                for k in 0..D {
+                    dims[k] = cells[k] as u64;
+                }
+                let mut strides = [1u64; D];
+                for k in (0..D.saturating_sub(1)).rev() {
+                    strides[k] = strides[k + 1] * dims[k + 1];
+                }
+                return Ok(Self {
+                    origin: lo,
+                    cell,
+                    inv_cell: 1.0 / cell,
+                    dims,
+                    strides,
+                    total: total as u64,
+                });
+            }
+            // Coarser cells keep the keys in range; the list is unchanged, only slower.
+            cell *= 2.0;
+            if !cell.is_finite() {
+                return Err(NeighborError::DomainTooLarge {
+                    detail: format!("bounding box {lo:?} .. {hi:?}"),
+                });
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn coord(&self, v: f64, k: usize) -> u64 {
+        // Truncation is the floor for the non-negative values that survive the clamp (and
+        // avoids a libm call where `floor` is not an instruction).
+        let c = (v - self.origin[k]) * self.inv_cell;
+        if c <= 0.0 {
+            0
+        } else {
+            (c as u64).min(self.dims[k] - 1)
+        }
+    }
+
+    #[inline(always)]
+    fn key<T: Real>(&self, p: &SVector<T, D>) -> u64 {
+        let mut key = 0;
+        for k in 0..D {
+            key += self.coord(p[k].to_f64(), k) * self.strides[k];
+        }
+        key
+    }
+
+    /// Calls `row(lo_key, hi_key)` for every run of cells along the last axis that a sphere of
+    /// squared radius `rem2` around `x` can reach, pruning by the distance to each slab.
+    #[inline(always)]
+    fn rows(
+        &self,
+        axis: usize,
+        x: &[f64; D],
+        rem2: f64,
+        base: u64,
+        row: &mut impl FnMut(u64, u64),
+    ) {
+        let s = rem2.sqrt();
+        let lo = self.coord(x[axis] - s, axis);
+        let hi = self.coord(x[axis] + s, axis);
+        if axis + 1 == D {
+            row(base + lo, base + hi);
+            return;
+        }
+        for c in lo..=hi {
+            let a = self.origin[axis] + c as f64 * self.cell;
+            let b = a + self.cell;
+            let d = if x[axis] < a {
+                a - x[axis]
+            } else if x[axis] > b {
+                x[axis] - b
+            } else {
+                0.0
+            };
+            let r2 = rem2 - d * d;
+            if r2 >= 0.0 {
+                self.rows(axis + 1, x, r2, base + c * self.strides[axis], row);
+            }
+        }
+    }
+}
+
+impl<T: Real, const D: usize> CellList<T, D> {
+    /// A cell list with cells of half the largest radius.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// A cell list with cells of side `r_max / cells_per_radius` (at least 1).
+    pub fn with_cells_per_radius(cells_per_radius: usize) -> Self {
+        Self {
+            cells_per_radius: cells_per_radius.max(1),
+            builder: ListBuilder::default(),
+            order: Vec::new(),
+            sorted: Vec::new(),
+            cell_of: Vec::new(),
+            dense_start: Vec::new(),
+            cursor: Vec::new(),
+            sparse: Vec::new(),
+            sparse_ids: Vec::new(),
+            sparse_start: Vec::new(),
+        }
+    }
+
+    /// The order in which this cell list stores particles for a search of largest radius
+    /// `r_max`: cells in row-major order (the last axis fastest), within a cell by index.
+    ///
+    /// When the particles are already in this order, every neighbour row comes out of the scan
+    /// ascending and the final sort of each row reduces to a linear check.
+    pub fn cell_order(
+        &mut self,
+        points: &[SVector<T, D>],
+        r_max: T,
+    ) -> Result<crate::Permutation, NeighborError> {
+        let r_max = validate(points, Radius::Uniform(r_max))?;
+        let grid = Grid::new(points, r_max.to_f64() / self.cells_per_radius as f64)?;
+        self.bucket(points, &grid);
+        Ok(crate::Permutation::from_source(self.order.clone())
+            .expect("the bucket order is a permutation"))
+    }
+
+    /// Buckets the particles by cell; returns whether the dense index is used.
+    fn bucket(&mut self, points: &[SVector<T, D>], grid: &Grid<D>) -> bool {
+        let n = points.len();
+        self.cell_of.clear();
+        self.cell_of.extend(points.iter().map(|p| grid.key(p)));
+        let dense = grid.total <= (2 * n as u64 + 1024).min(u32::MAX as u64 - 1);
+        self.order.clear();
+        self.order.resize(n, 0);
+        if dense {
+            // Counting sort: stable, so particles within a cell stay in index order.
+            self.dense_start.clear();
+            self.dense_start.resize(grid.total as usize + 1, 0);
+            for &c in &self.cell_of {
+                self.dense_start[c as usize + 1] += 1;
+            }
+            for c in 0..grid.total as usize {
+                self.dense_start[c + 1] += self.dense_start[c];
+            }
+            self.cursor.clear();
+            self.cursor.extend_from_slice(&self.dense_start);
+            for (i, &c) in self.cell_of.iter().enumerate() {
+                let slot = &mut self.cursor[c as usize];
+                self.order[*slot as usize] = i as u32;
+                *slot += 1;
+            }
+        } else {
+            self.sparse.clear();
+            self.sparse
+                .extend(self.cell_of.iter().enumerate().map(|(i, &c)| (c, i as u32)));
+            self.sparse.sort_unstable();
+            self.sparse_ids.clear();
+            self.sparse_start.clear();
+            for (pos, &(c, i)) in self.sparse.iter().enumerate() {
+                self.order[pos] = i;
+                if self.sparse_ids.last() != Some(&c) {
+                    self.sparse_ids.push(c);
+                    self.sparse_start.push(pos as u32);
+                }
+            }
+            self.sparse_start.push(n as u32);
+        }
+        self.sorted.clear();
+        self.sorted
+            .extend(self.order.iter().map(|&i| points[i as usize]));
+        dense
+    }
+}
+
+impl<T: Real, const D: usize> NeighborSearch<T, D> for CellList<T, D>
+where
+    Dim<D>: DimOps<D>,
+{
+    fn name(&self) -> &'static str {
+        "cell-list"
+    }
+
+    fn find_into(
+        &mut self,
+        points: &[SVector<T, D>],
+        radius: Radius<'_, T>,
+        mode: SearchMode,
+        out: &mut NeighborList,
+    ) -> Result<(), NeighborError> {
+        let r_max = validate(points, radius)?;
+        let grid = Grid::new(points, r_max.to_f64() / self.cells_per_radius as f64)?;
+        let dense = self.bucket(points, &grid);
+
+        // Pruning runs in f64 on exact copies of the coordinates; the margin covers the
+        // rounding of the predicate in T (a few ulps of r) and of the cell arithmetic.
+        let mut extent = 0.0_f64;
+        for k in 0..D {
+            extent = extent
+                .max(grid.origin[k].abs())
+                .max((grid.origin[k] + grid.dims[k] as f64 * grid.cell).abs());
+        }
+        let rel = 64.0 * T::EPSILON.to_f64();
+        let abs = 1e-12 * extent;
+
+        let pred = Predicate { radius, mode };
+        let order = &self.order;
+        let sorted = &self.sorted;
+        let (dense_start, sparse_ids, sparse_start) =
+            (&self.dense_start, &self.sparse_ids, &self.sparse_start);
+        self.builder.build(points.len(), out, |i, row| {
+            let xi = &points[i];
+            let x: [f64; D] = core::array::from_fn(|k| xi[k].to_f64());
+            let r = pred.query_radius(i, r_max).to_f64();
+            let rp = r * (1.0 + rel) + abs;
+            // Gather with one radius per particle compares against a fixed r_i²; the symmetric
+            // mode needs max(r_i, r_j)² per candidate.
+            let gather_r2 = match mode {
+                SearchMode::Gather => Some(radius.of(i) * radius.of(i)),
+                SearchMode::Symmetric => None,
+            };
+            let mut scan = |lo: u64, hi: u64| {
+                let (a, b) = if dense {
+                    (dense_start[lo as usize], dense_start[hi as usize + 1])
+                } else {
+                    let a = sparse_ids.partition_point(|&c| c < lo);
+                    let b = sparse_ids.partition_point(|&c| c <= hi);
+                    (sparse_start[a], sparse_start[b])
+                };
+                let (a, b) = (a as usize, b as usize);
+                // Branch-free compaction: write every candidate into spare capacity and advance
+                // only past accepted ones (a data-dependent branch here mispredicts often).
+                row.reserve(b - a);
+                let base = row.len();
+                let slots = &mut row.spare_capacity_mut()[..b - a];
+                let mut m = 0;
+                let candidates = order[a..b].iter().zip(&sorted[a..b]);
+                match gather_r2 {
+                    Some(r2) => {
+                        for (&j, xj) in candidates {
+                            slots[m].write(j);
+                            m += ((j as usize != i) & (dist2(xi, xj) <= r2)) as usize;
+                        }
+                    }
+                    None => {
+                        for (&j, xj) in candidates {
+                            slots[m].write(j);
+                            m += ((j as usize != i) & pred.accepts(i, j as usize, dist2(xi, xj)))
+                                as usize;
+                        }
+                    }
+                }
+                // SAFETY: the first `m` spare slots were initialised by `write` above, and
+                // `m <= b - a <= capacity - base` by the `reserve`.
+                unsafe { row.set_len(base + m) };
+            };
+            grid.rows(0, &x, rp * rp, 0, &mut scan);
+        });
+        Ok(())
+    }
+}
