@@ -1,9 +1,14 @@
 //! Quick timing of list construction (the criterion benchmark is the recorded figure).
-use neighbors::{lattice, CellList, KdTreeSearch, NeighborList, NeighborSearch, Radius, SearchMode};
+use neighbors::{
+    CellList, KdTreeSearch, NeighborList, NeighborSearch, Radius, SearchMode, lattice,
+};
 use std::time::Instant;
 
 fn main() {
-    let n: usize = std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(100);
+    let n: usize = std::env::args()
+        .nth(1)
+        .map(|s| s.parse().unwrap())
+        .unwrap_or(100);
     let mut pts = lattice::cell_centred::<f64, 3>([n, n, n], 1.0, [0.0; 3]);
     if std::env::var_os("MORTON").is_some() {
         pts = neighbors::morton_order(&pts).unwrap().apply(&pts);
@@ -18,11 +23,21 @@ fn main() {
         s.find_into(&pts, r, SearchMode::Gather, &mut list).unwrap();
         let t = Instant::now();
         s.find_into(&pts, r, SearchMode::Gather, &mut list).unwrap();
-        println!("cell k={k}: {:.3} s, pairs {}", t.elapsed().as_secs_f64(), list.total_pairs());
+        println!(
+            "cell k={k}: {:.3} s, pairs {}",
+            t.elapsed().as_secs_f64(),
+            list.total_pairs()
+        );
     }
-    if std::env::args().nth(2).is_none() { return; }
+    if std::env::args().nth(2).is_none() {
+        return;
+    }
     let mut s = KdTreeSearch::new();
     let t = Instant::now();
     s.find_into(&pts, r, SearchMode::Gather, &mut list).unwrap();
-    println!("kd: {:.3} s, pairs {}", t.elapsed().as_secs_f64(), list.total_pairs());
+    println!(
+        "kd: {:.3} s, pairs {}",
+        t.elapsed().as_secs_f64(),
+        list.total_pairs()
+    );
 }

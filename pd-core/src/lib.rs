@@ -1,1 +1,30 @@
-//! placeholder
+//! # pd-core
+//!
+//! Correspondence (non-ordinary state-based) peridynamics, Sec. 2.1 of Fan, Bergel & Li.
+//!
+//! So far: the [`InfluenceFunction`] trait with peridynamics' own simple choices, the
+//! reference shape tensor K of Eq. (6), and the force density of a stress field (Eqs. 4–5).
+//! Generic over the scalar (`f32`, `f64`) and the dimension.
+//!
+//! ```
+//! use neighbors::{lattice, CellList, NeighborSearch, Radius, SearchMode};
+//! use pd_core::{shape_tensors, Constant};
+//!
+//! // A 3D lattice of spacing 1 with a horizon of 3.015 spacings.
+//! let x = lattice::cell_centred::<f64, 3>([9, 9, 9], 1.0, [0.0; 3]);
+//! let (v, delta) = (vec![1.0; x.len()], vec![3.015; x.len()]);
+//! let bonds = CellList::new().find(&x, Radius::Uniform(3.015), SearchMode::Gather).unwrap();
+//! let k = shape_tensors(&Constant, &x, &v, &delta, &bonds).unwrap();
+//! // Interior particles of a cubic lattice have an isotropic shape tensor.
+//! let c = 4 * 81 + 4 * 9 + 4;
+//! assert!((k[c][(0, 0)] - k[c][(1, 1)]).abs() < 1e-12 && k[c][(0, 1)].abs() < 1e-12);
+//! ```
+#![warn(missing_docs)]
+
+mod error;
+mod influence;
+mod shape;
+
+pub use error::PdError;
+pub use influence::{Conical, Constant, GaussianInfluence, InfluenceFunction, Parabolic};
+pub use shape::{force_density, shape_tensors};

@@ -1,0 +1,402 @@
+//! Smoothing kernels W(r, h) (Sec. 2.2, Eqs. 21–26 and 50).
+//!
+//! Every kernel here is radial, normalised (∫ W dV = 1) in 1D, 2D and 3D, and vanishes beyond
+//! its support radius `κ h`. Besides W and dW/dr, a kernel gives `W'(r)/r` in closed form,
+//! which is finite at r = 0 and is what gradients and the peridynamic influence function of
+//! Eq. (47), ω = −W'/r, are made of:
+//!
+//! ∇_A W_AB = W'(r) (x_A − x_B) / r,   r = |x_A − x_B|.
+//!
+//! ```
+//! use sph_core::{CubicSpline, Kernel};
+//! let k = CubicSpline;
+//! // Normalisation in 3D: W(0, h) = 1 / (π h³).
+//! let w0 = <CubicSpline as Kernel<f64, 3>>::w(&k, 0.0, 1.0);
+//! assert!((w0 - 1.0 / std::f64::consts::PI).abs() < 1e-15);
+//! assert_eq!(<CubicSpline as Kernel<f64, 3>>::support_radius(&k, 0.5), 1.0);
+//! ```
+
+use crate::SphError;
+use nalgebra::SVector;
+use neighbors::{Dim, DimOps, Real};
+
+/// A radial smoothing kernel in `D` dimensions.
+pub trait Kernel<T: Real, const D: usize>: Copy + Send + Sync + core::fmt::Debug {
+    /// Name for reports and scene files.
+    fn name(&self) -> &'static str;
+
+    /// Support radius in units of h: W(r, h) = 0 for r > κ h.
+    fn support_factor(&self) -> T;
+
+    /// Support radius κ h.
+    #[inline(always)]
+    fn support_radius(&self, h: T) -> T {
+        self.support_factor() * h
+    }
+
+    /// W(r, h).
+    fn w(&self, r: T, h: T) -> T;
+
+    /// dW/dr at (r, h).
+    fn dw_dr(&self, r: T, h: T) -> T;
+
+    /// W'(r)/r in closed form (finite as r → 0): ∇_A W_AB = (W'/r)(x_A − x_B).
+    fn dw_dr_over_r(&self, r: T, h: T) -> T;
+
+    /// ∇_A W_AB for `x_ab = x_A − x_B`.
+    #[inline(always)]
+    fn grad_w(&self, x_ab: &SVector<T, D>, h: T) -> SVector<T, D> {
+        x_ab * self.dw_dr_over_r(x_ab.norm(), h)
+    }
+}
+
+/// h^D.
+#[inline(always)]
+fn h_pow<T: Real, const D: usize>(h: T) -> T {
+    h.powi(D as i32)
+}
+
+/// The cubic B-spline of Monaghan & Lattanzio (1985), support 2h.
+///
+/// W = σ_D / h^D · { 1 − 3q²/2 + 3q³/4 (q < 1); (2 − q)³/4 (1 ≤ q < 2); 0 }, q = r/h, with
+/// σ_1 = 2/3, σ_2 = 10/(7π), σ_3 = 1/π.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CubicSpline;
+
+impl CubicSpline {
+    fn sigma<T: Real, const D: usize>() -> T {
+        T::c(match D {
+            1 => 2.0 / 3.0,
+            2 => 10.0 / (7.0 * core::f64::consts::PI),
+            _ => 1.0 / core::f64::consts::PI,
+        })
+    }
+}
+
+impl<T: Real, const D: usize> Kernel<T, D> for CubicSpline
+where
+    Dim<D>: DimOps<D>,
+{
+    fn name(&self) -> &'static str {
+        "cubic-spline"
+    }
+    #[inline(always)]
+    fn support_factor(&self) -> T {
+        T::c(2.0)
+    }
+    #[inline(always)]
+    fn w(&self, r: T, h: T) -> T {
+        let q = r / h;
+        let s = Self::sigma::<T, D>() / h_pow::<T, D>(h);
+        if q < T::one() {
+            s * (T::one() - T::c(1.5) * q * q + T::c(0.75) * q * q * q)
+        } else if q < T::c(2.0) {
+            let t = T::c(2.0) - q;
+            s * T::c(0.25) * t * t * t
+        } else {
+            T::zero()
+        }
+    }
+    #[inline(always)]
+    fn dw_dr(&self, r: T, h: T) -> T {
+        let q = r / h;
+        let s = Self::sigma::<T, D>() / (h_pow::<T, D>(h) * h);
+        if q < T::one() {
+            s * (T::c(-3.0) * q + T::c(2.25) * q * q)
+        } else if q < T::c(2.0) {
+            let t = T::c(2.0) - q;
+            s * T::c(-0.75) * t * t
+        } else {
+            T::zero()
+        }
+    }
+    #[inline(always)]
+    fn dw_dr_over_r(&self, r: T, h: T) -> T {
+        let q = r / h;
+        let s = Self::sigma::<T, D>() / (h_pow::<T, D>(h) * h * h);
+        if q < T::one() {
+            s * (T::c(-3.0) + T::c(2.25) * q)
+        } else if q < T::c(2.0) {
+            let t = T::c(2.0) - q;
+            s * T::c(-0.75) * t * t / q
+        } else {
+            T::zero()
+        }
+    }
+}
+
+/// The Wendland C2 kernel (Wendland 1995; Dehnen & Aly 2012), support 2h.
+///
+/// With s = q/2: in 2D and 3D W = σ_D/h^D (1 − s)⁴ (1 + 4s), σ_2 = 7/(4π), σ_3 = 21/(16π); in
+/// 1D (where that function is not positive definite) the C2 function of one dimension,
+/// W = 5/(8h) (1 − s)³ (1 + 3s).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct WendlandC2;
+
+impl<T: Real, const D: usize> Kernel<T, D> for WendlandC2
+where
+    Dim<D>: DimOps<D>,
+{
+    fn name(&self) -> &'static str {
+        "wendland-c2"
+    }
+    #[inline(always)]
+    fn support_factor(&self) -> T {
+        T::c(2.0)
+    }
+    #[inline(always)]
+    fn w(&self, r: T, h: T) -> T {
+        let s = r / (T::c(2.0) * h);
+        if s >= T::one() {
+            return T::zero();
+        }
+        let t = T::one() - s;
+        match D {
+            1 => T::c(5.0 / 8.0) / h * t * t * t * (T::one() + T::c(3.0) * s),
+            2 => {
+                T::c(7.0 / (4.0 * core::f64::consts::PI)) / (h * h)
+                    * t
+                    * t
+                    * t
+                    * t
+                    * (T::one() + T::c(4.0) * s)
+            }
+            _ => {
+                T::c(21.0 / (16.0 * core::f64::consts::PI)) / (h * h * h)
+                    * t
+                    * t
+                    * t
+                    * t
+                    * (T::one() + T::c(4.0) * s)
+            }
+        }
+    }
+    #[inline(always)]
+    fn dw_dr(&self, r: T, h: T) -> T {
+        // d/dr = (1/(2h)) d/ds.
+        let s = r / (T::c(2.0) * h);
+        if s >= T::one() {
+            return T::zero();
+        }
+        let t = T::one() - s;
+        match D {
+            // d/ds (1−s)³(1+3s) = −12 s (1−s)²
+            1 => T::c(5.0 / 8.0) / h * T::c(-12.0) * s * t * t / (T::c(2.0) * h),
+            // d/ds (1−s)⁴(1+4s) = −20 s (1−s)³
+            2 => {
+                T::c(7.0 / (4.0 * core::f64::consts::PI)) / (h * h) * T::c(-20.0) * s * t * t * t
+                    / (T::c(2.0) * h)
+            }
+            _ => {
+                T::c(21.0 / (16.0 * core::f64::consts::PI)) / (h * h * h)
+                    * T::c(-20.0)
+                    * s
+                    * t
+                    * t
+                    * t
+                    / (T::c(2.0) * h)
+            }
+        }
+    }
+    #[inline(always)]
+    fn dw_dr_over_r(&self, r: T, h: T) -> T {
+        // W'/r with s/r = 1/(2h): the factor s cancels, so this is finite at r = 0.
+        let s = r / (T::c(2.0) * h);
+        if s >= T::one() {
+            return T::zero();
+        }
+        let t = T::one() - s;
+        let four_h2 = T::c(4.0) * h * h;
+        match D {
+            1 => T::c(5.0 / 8.0) / h * T::c(-12.0) * t * t / four_h2,
+            2 => {
+                T::c(7.0 / (4.0 * core::f64::consts::PI)) / (h * h) * T::c(-20.0) * t * t * t
+                    / four_h2
+            }
+            _ => {
+                T::c(21.0 / (16.0 * core::f64::consts::PI)) / (h * h * h) * T::c(-20.0) * t * t * t
+                    / four_h2
+            }
+        }
+    }
+}
+
+/// The Gaussian of Eq. (50), W = (π h²)^(−D/2) exp(−r²/h²), cut off at `cutoff · h`.
+///
+/// A Gaussian has no compact support. We truncate it at `cutoff` smoothing lengths (default 3,
+/// as is common in SPH codes) without renormalising, so that W, dW/dr and the influence
+/// function of Eq. (51), ω = (2/h²) W, are exactly the paper's inside the cut-off. The mass
+/// lost beyond the cut-off is [`Gaussian::truncation_deficit`]: at 3h it is 2.2e-5 in 1D,
+/// 1.2e-4 in 2D and 4.4e-4 in 3D.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gaussian {
+    cutoff: f64,
+}
+
+impl Default for Gaussian {
+    fn default() -> Self {
+        Self { cutoff: 3.0 }
+    }
+}
+
+impl Gaussian {
+    /// A Gaussian cut off at `cutoff · h`; the cut-off must be finite and at least 1.
+    pub fn new(cutoff: f64) -> Result<Self, SphError> {
+        if !(cutoff.is_finite() && cutoff >= 1.0) {
+            return Err(SphError::InvalidParameter {
+                name: "gaussian cutoff",
+                value: cutoff,
+                expected: "a finite number of smoothing lengths >= 1 (3 is usual)",
+            });
+        }
+        Ok(Self { cutoff })
+    }
+
+    /// The cut-off in smoothing lengths.
+    pub fn cutoff(&self) -> f64 {
+        self.cutoff
+    }
+
+    /// 1 − ∫_{r < cutoff·h} W dV, the kernel mass lost by the truncation, in dimension `d`.
+    pub fn truncation_deficit(&self, d: usize) -> f64 {
+        let c = self.cutoff;
+        let e = (-c * c).exp();
+        match d {
+            1 => erfc(c),
+            2 => e,
+            _ => erfc(c) + 2.0 * c / core::f64::consts::PI.sqrt() * e,
+        }
+    }
+}
+
+/// Complementary error function (Numerical Recipes' Chebyshev fit, relative error < 1.2e-7,
+/// ample for reporting a truncation deficit).
+fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let r = t
+        * (-z * z - 1.26551223
+            + t * (1.00002368
+                + t * (0.37409196
+                    + t * (0.09678418
+                        + t * (-0.18628806
+                            + t * (0.27886807
+                                + t * (-1.13520398
+                                    + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277)))))))))
+            .exp();
+    if x >= 0.0 { r } else { 2.0 - r }
+}
+
+impl<T: Real, const D: usize> Kernel<T, D> for Gaussian
+where
+    Dim<D>: DimOps<D>,
+{
+    fn name(&self) -> &'static str {
+        "gaussian"
+    }
+    #[inline(always)]
+    fn support_factor(&self) -> T {
+        T::c(self.cutoff)
+    }
+    #[inline(always)]
+    fn w(&self, r: T, h: T) -> T {
+        let q = r / h;
+        if q > T::c(self.cutoff) {
+            return T::zero();
+        }
+        let norm = (T::pi() * h * h).powf(T::c(-(D as f64) / 2.0));
+        norm * (-q * q).exp()
+    }
+    #[inline(always)]
+    fn dw_dr(&self, r: T, h: T) -> T {
+        -T::c(2.0) * r / (h * h) * <Self as Kernel<T, D>>::w(self, r, h)
+    }
+    #[inline(always)]
+    fn dw_dr_over_r(&self, r: T, h: T) -> T {
+        // Eq. (51): −W'/r = (2/h²) W.
+        -T::c(2.0) / (h * h) * <Self as Kernel<T, D>>::w(self, r, h)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// ∫ W dV by the composite Simpson rule in the radial coordinate.
+    fn radial_integral<K: Kernel<f64, D>, const D: usize>(k: &K, h: f64) -> f64
+    where
+        Dim<D>: DimOps<D>,
+    {
+        let rmax = k.support_radius(h);
+        let n = 20_000;
+        let dr = rmax / n as f64;
+        // Surface measure of the unit sphere: 2, 2π, 4π.
+        let surf = D as f64 * <Dim<D> as DimOps<D>>::UNIT_BALL;
+        let f = |r: f64| surf * r.powi(D as i32 - 1) * k.w(r, h);
+        let mut s = f(0.0) + f(rmax);
+        for i in 1..n {
+            s += f(i as f64 * dr) * if i % 2 == 1 { 4.0 } else { 2.0 };
+        }
+        s * dr / 3.0
+    }
+
+    fn check_kernel<K: Kernel<f64, D>, const D: usize>(k: K, deficit: f64)
+    where
+        Dim<D>: DimOps<D>,
+    {
+        for h in [0.3, 1.0, 2.5] {
+            let m = radial_integral(&k, h);
+            assert!(
+                (m - (1.0 - deficit)).abs() < 1e-9,
+                "{} in {D}D, h = {h}: ∫W = {m}",
+                k.name()
+            );
+            // dW/dr against a central difference, and W'/r against dW/dr / r.
+            for q in [0.1, 0.5, 0.99, 1.01, 1.5, 1.9, 2.5] {
+                let r = q * h;
+                if r >= k.support_radius(h) {
+                    continue;
+                }
+                let e = 1e-6 * h;
+                let fd = (k.w(r + e, h) - k.w(r - e, h)) / (2.0 * e);
+                let scale = k.w(0.0, h) / h;
+                assert!(
+                    (k.dw_dr(r, h) - fd).abs() < 1e-7 * scale,
+                    "{} dW/dr at q={q}",
+                    k.name()
+                );
+                let ratio = k.dw_dr(r, h) / r;
+                assert!((k.dw_dr_over_r(r, h) - ratio).abs() < 1e-12 * scale / h);
+            }
+            assert!(k.dw_dr_over_r(0.0, h).is_finite());
+            assert!(k.dw_dr_over_r(0.0, h) < 0.0);
+        }
+    }
+
+    #[test]
+    fn kernels_are_normalised_with_consistent_derivatives() {
+        let g = Gaussian::default();
+        check_kernel::<_, 1>(CubicSpline, 0.0);
+        check_kernel::<_, 2>(CubicSpline, 0.0);
+        check_kernel::<_, 3>(CubicSpline, 0.0);
+        check_kernel::<_, 1>(WendlandC2, 0.0);
+        check_kernel::<_, 2>(WendlandC2, 0.0);
+        check_kernel::<_, 3>(WendlandC2, 0.0);
+        check_kernel::<_, 1>(g, g.truncation_deficit(1));
+        check_kernel::<_, 2>(g, g.truncation_deficit(2));
+        check_kernel::<_, 3>(g, g.truncation_deficit(3));
+    }
+
+    #[test]
+    fn gaussian_influence_is_eq_51() {
+        let g = Gaussian::default();
+        for r in [0.0, 0.3, 1.2, 2.9] {
+            let w = <Gaussian as Kernel<f64, 3>>::w(&g, r, 1.1);
+            let omega = -<Gaussian as Kernel<f64, 3>>::dw_dr_over_r(&g, r, 1.1);
+            assert!((omega - 2.0 / (1.1 * 1.1) * w).abs() <= 1e-15 * w.abs().max(1e-300));
+        }
+        assert!(Gaussian::new(0.5).is_err());
+        assert!(Gaussian::new(f64::NAN).is_err());
+        assert!((Gaussian::default().truncation_deficit(3) - 4.4e-4).abs() < 0.1e-4);
+    }
+}
