@@ -26,6 +26,9 @@ pub enum PdError {
         /// Entries given.
         got: usize,
     },
+    /// No particle at all.
+    #[error("the particle set is empty; expected at least one particle")]
+    EmptyParticleSet,
     /// The neighbour search rejected its input.
     #[error(transparent)]
     Neighbor(#[from] NeighborError),

@@ -20,6 +20,20 @@ pub(crate) fn check_body<T: Real, const D: usize>(
     bonds: &NeighborList,
 ) -> Result<(), PdError> {
     let n = reference.len();
+    if n == 0 {
+        return Err(PdError::EmptyParticleSet);
+    }
+    for (index, p) in reference.iter().enumerate() {
+        if let Some(axis) = (0..D).find(|&k| !p[k].is_finite()) {
+            return Err(PdError::Neighbor(
+                neighbors::NeighborError::NonFiniteCoordinate {
+                    index,
+                    axis,
+                    value: p[axis].to_f64(),
+                },
+            ));
+        }
+    }
     for (what, got) in [
         ("volumes", volumes.len()),
         ("horizons", horizons.len()),
@@ -109,4 +123,75 @@ pub fn force_density<T: Real, const D: usize, W: InfluenceFunction<T, D>>(
             l
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Conical, Constant};
+    use nalgebra::{Matrix3, Vector3};
+    use neighbors::{CellList, NeighborSearch, Radius, SearchMode, lattice};
+
+    #[test]
+    fn lattice_shape_tensor_is_the_closed_form_sum() {
+        // Constant influence: K = Σ ξ⊗ξ V, isotropic on a cubic lattice with
+        // K_xx = (1/3) Σ |ξ|² V over the 122 bonds within 3.015 Δ.
+        let x = lattice::cell_centred::<f64, 3>([9, 9, 9], 1.0, [0.0; 3]);
+        let (v, delta) = (vec![1.0; x.len()], vec![3.015; x.len()]);
+        let bonds = CellList::new()
+            .find(&x, Radius::Uniform(3.015), SearchMode::Gather)
+            .unwrap();
+        let k = shape_tensors(&Constant, &x, &v, &delta, &bonds).unwrap();
+        let c = 4 * 81 + 4 * 9 + 4;
+        let mut sum_r2 = 0.0;
+        for i in -3i32..=3 {
+            for j in -3i32..=3 {
+                for l in -3i32..=3 {
+                    let r2 = (i * i + j * j + l * l) as f64;
+                    if r2 > 0.0 && r2 <= 9.0 {
+                        sum_r2 += r2;
+                    }
+                }
+            }
+        }
+        assert!((k[c] - Matrix3::identity() * (sum_r2 / 3.0)).norm() < 1e-10);
+        // The conical influence weighs long bonds less, so its K is smaller.
+        let kc = shape_tensors(&Conical, &x, &v, &delta, &bonds).unwrap();
+        assert!(kc[c][(0, 0)] < k[c][(0, 0)]);
+    }
+
+    #[test]
+    fn uniform_stress_has_zero_force_density_in_the_bulk_and_conserves_momentum() {
+        let x = lattice::cell_centred::<f64, 3>([7, 7, 7], 1.0, [0.0; 3]);
+        let n = x.len();
+        let (v, delta) = (vec![1.0; n], vec![2.015; n]);
+        let bonds = CellList::new()
+            .find(&x, Radius::Uniform(2.015), SearchMode::Gather)
+            .unwrap();
+        let k = shape_tensors(&Constant, &x, &v, &delta, &bonds).unwrap();
+        let k_inv: Vec<_> = k.iter().map(|k| k.try_inverse().unwrap()).collect();
+        let s = Matrix3::new(1.0, 0.3, -0.2, 0.3, -2.0, 0.1, -0.2, 0.1, 0.5);
+        let l = force_density(&Constant, &x, &v, &delta, &bonds, &vec![s; n], &k_inv).unwrap();
+        let c = 3 * 49 + 3 * 7 + 3;
+        assert!(l[c].norm() < 1e-12, "interior force {}", l[c]);
+        // Surface particles feel the traction, but the total force vanishes.
+        let total: Vector3<f64> = l.iter().zip(&v).map(|(l, v)| l * *v).sum();
+        let scale: f64 = l.iter().map(|l| l.norm()).sum();
+        assert!(scale > 1.0 && total.norm() < 1e-13 * scale);
+    }
+
+    #[test]
+    fn bad_input_is_a_typed_error() {
+        let x = vec![Vector3::new(0.0, 0.0, 0.0), Vector3::new(1.0, 0.0, 0.0)];
+        let bonds = NeighborList::from_nested(&[vec![1], vec![0]]);
+        for bad in [0.0, -1.0, f64::NAN] {
+            let e = shape_tensors(&Constant, &x, &[1.0, 1.0], &[1.5, bad], &bonds).unwrap_err();
+            assert_eq!(
+                e.to_string(),
+                format!("horizon of particle 1 is {bad}; expected a finite value > 0")
+            );
+        }
+        let e = shape_tensors::<f64, 3, _>(&Constant, &[], &[], &[], &NeighborList::new());
+        assert_eq!(e.unwrap_err(), PdError::EmptyParticleSet);
+    }
 }

@@ -26,6 +26,9 @@ pub(crate) fn check_particles<T: Real, const D: usize>(
     neighbors: &NeighborList,
 ) -> Result<(), SphError> {
     let n = positions.len();
+    if n == 0 {
+        return Err(SphError::EmptyParticleSet);
+    }
     for (what, got) in [
         ("volumes", volumes.len()),
         ("smoothing lengths", h.len()),
@@ -45,6 +48,17 @@ pub(crate) fn check_particles<T: Real, const D: usize>(
                 index,
                 value: v.to_f64(),
             });
+        }
+    }
+    for (index, p) in positions.iter().enumerate() {
+        if let Some(axis) = (0..D).find(|&k| !p[k].is_finite()) {
+            return Err(SphError::Neighbor(
+                neighbors::NeighborError::NonFiniteCoordinate {
+                    index,
+                    axis,
+                    value: p[axis].to_f64(),
+                },
+            ));
         }
     }
     for (index, &v) in volumes.iter().enumerate() {
@@ -160,4 +174,71 @@ pub fn stress_divergence<T: Real, const D: usize, K: Kernel<T, D>>(
             f
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::CubicSpline;
+    use nalgebra::{Matrix2, Vector2};
+    use neighbors::{BruteForce, NeighborSearch, Radius, SearchMode};
+
+    fn pair() -> (Vec<Vector2<f64>>, NeighborList) {
+        let x = vec![Vector2::new(0.0, 0.0), Vector2::new(0.5, 0.0)];
+        let l = BruteForce::new()
+            .find(&x, Radius::Uniform(1.0), SearchMode::Gather)
+            .unwrap();
+        (x, l)
+    }
+
+    #[test]
+    fn bad_smoothing_lengths_volumes_and_sizes_are_errors() {
+        let (x, l) = pair();
+        let k = CubicSpline;
+        for bad in [0.0, -0.1, f64::NAN, f64::INFINITY] {
+            let e = correction_matrices(&k, &x, &[1.0, 1.0], &[0.5, bad], &l).unwrap_err();
+            assert!(
+                matches!(e, SphError::InvalidSmoothingLength { index: 1, .. }),
+                "{e}"
+            );
+            let e = correction_matrices(&k, &x, &[bad, 1.0], &[0.5, 0.5], &l).unwrap_err();
+            assert!(matches!(
+                e,
+                SphError::InvalidParticleValue {
+                    what: "volume",
+                    index: 0,
+                    ..
+                }
+            ));
+        }
+        let e = correction_matrices(&k, &x, &[1.0], &[0.5, 0.5], &l).unwrap_err();
+        assert_eq!(
+            e,
+            SphError::LengthMismatch {
+                what: "volumes",
+                expected: 2,
+                got: 1
+            }
+        );
+        let empty: Vec<Vector2<f64>> = vec![];
+        let e = correction_matrices(&k, &empty, &[], &[], &NeighborList::new()).unwrap_err();
+        assert_eq!(e, SphError::EmptyParticleSet);
+        let nan = vec![Vector2::new(0.0, f64::NAN), Vector2::new(0.5, 0.0)];
+        let e = correction_matrices(&k, &nan, &[1.0, 1.0], &[0.5, 0.5], &l).unwrap_err();
+        assert!(
+            e.to_string().contains("particle 0 has coordinate 1 = NaN"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn singular_corrections_fall_back_to_identity() {
+        // Two particles: each M is rank one (all bonds collinear), so it cannot be inverted.
+        let (x, l) = pair();
+        let m = correction_matrices(&CubicSpline, &x, &[1.0, 1.0], &[0.5, 0.5], &l).unwrap();
+        let inv = invert_corrections(&m, 1e-6);
+        assert_eq!(inv.fallback, vec![0, 1]);
+        assert!(inv.inverse.iter().all(|m| *m == Matrix2::identity()));
+        assert!(inv.inverse.iter().all(|m| m.iter().all(|v| v.is_finite())));
+    }
 }

@@ -44,6 +44,9 @@ pub enum SphError {
         /// The allowed range, in words.
         expected: &'static str,
     },
+    /// No particle at all.
+    #[error("the particle set is empty; expected at least one particle")]
+    EmptyParticleSet,
     /// The neighbour search rejected its input.
     #[error(transparent)]
     Neighbor(#[from] NeighborError),

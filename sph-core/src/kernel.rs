@@ -258,13 +258,36 @@ impl Gaussian {
     }
 
     /// 1 − ∫_{r < cutoff·h} W dV, the kernel mass lost by the truncation, in dimension `d`.
+    ///
+    /// In `d + 2` dimensions it is also the relative deficit of the second moment in `d`
+    /// dimensions, (1/d) ∫_{r < cutoff·h} ω r² dV with ω = −W′/r, i.e. of K = M ≈ I: the
+    /// integrand r^(d+1) e^(−r²/h²) is the radial Gaussian density of dimension d + 2.
     pub fn truncation_deficit(&self, d: usize) -> f64 {
-        let c = self.cutoff;
-        let e = (-c * c).exp();
-        match d {
-            1 => erfc(c),
-            2 => e,
-            _ => erfc(c) + 2.0 * c / core::f64::consts::PI.sqrt() * e,
+        // The regularised upper incomplete gamma function Q(d/2, c²).
+        let x = self.cutoff * self.cutoff;
+        let e = (-x).exp();
+        if d % 2 == 0 {
+            // Q(m, x) = e^(−x) Σ_{k<m} x^k / k!
+            let mut term = 1.0;
+            let mut sum = 0.0;
+            for k in 0..d / 2 {
+                if k > 0 {
+                    term *= x / k as f64;
+                }
+                sum += term;
+            }
+            e * sum
+        } else {
+            // Q(m + ½, x) = erfc(√x) + e^(−x) Σ_{k<m} x^(k+½) / Γ(k + 3/2)
+            let mut sum = 0.0;
+            let mut term = x.sqrt() / (0.5 * core::f64::consts::PI.sqrt()); // k = 0: Γ(3/2) = √π/2
+            for k in 0..d / 2 {
+                if k > 0 {
+                    term *= x / (k as f64 + 0.5);
+                }
+                sum += term;
+            }
+            erfc(self.cutoff) + e * sum
         }
     }
 }
@@ -397,6 +420,13 @@ mod tests {
         }
         assert!(Gaussian::new(0.5).is_err());
         assert!(Gaussian::new(f64::NAN).is_err());
-        assert!((Gaussian::default().truncation_deficit(3) - 4.4e-4).abs() < 0.1e-4);
+        let g = Gaussian::default();
+        assert!((g.truncation_deficit(3) - 4.4e-4).abs() < 0.1e-4);
+        // Closed forms at c = 3: 1D erfc(3), 2D e^−9, 5D erfc(3) + e^−9 (2c/√π)(1 + 2c²/3).
+        let e9 = (-9.0_f64).exp();
+        assert!((g.truncation_deficit(1) - 2.209e-5).abs() < 1e-8);
+        assert!((g.truncation_deficit(2) - e9).abs() < 1e-15);
+        let d5 = 2.209e-5 + e9 * 6.0 / core::f64::consts::PI.sqrt() * 7.0;
+        assert!((g.truncation_deficit(5) - d5).abs() < 1e-7);
     }
 }

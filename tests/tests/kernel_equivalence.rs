@@ -130,7 +130,10 @@ where
             T::NAME
         );
     }
-    prop_assert!(checked * 2 >= n, "only {checked} of {n} particles had invertible families");
+    prop_assert!(
+        checked * 2 >= n,
+        "only {checked} of {n} particles had invertible families"
+    );
     Ok(())
 }
 

@@ -1,0 +1,152 @@
+//! The three neighbour searches return identical lists (same sets, same order) on random
+//! clouds with per-particle radii, in gather and symmetric mode, f32 and f64, 2D and 3D; and
+//! every list is exactly the set the definition gives.
+
+use nalgebra::SVector;
+use neighbors::{
+    BruteForce, CellList, Dim, DimOps, KdTreeSearch, NeighborList, NeighborSearch, Radius, Real,
+    SearchMode,
+};
+use pdsph_tests::SplitMix;
+use proptest::prelude::*;
+
+/// A cloud in the unit box, optionally with a second cluster far away (to exercise the cell
+/// list's sparse path), and radii spread over a factor `spread`.
+fn cloud<T: Real, const D: usize>(
+    seed: u64,
+    n: usize,
+    far_cluster: bool,
+    spread: f64,
+) -> (Vec<SVector<T, D>>, Vec<T>) {
+    let mut rng = SplitMix(seed);
+    let base = 2.0 * (1.0 / n as f64).powf(1.0 / D as f64);
+    let x = (0..n)
+        .map(|i| {
+            let shift = if far_cluster && i % 3 == 0 {
+                1.0e4
+            } else {
+                0.0
+            };
+            SVector::<T, D>::from_fn(|_, _| T::c(shift + rng.uniform()))
+        })
+        .collect();
+    let r = (0..n)
+        .map(|_| T::c(base * rng.range(1.0, spread)))
+        .collect();
+    (x, r)
+}
+
+/// The definition, evaluated independently of the crate's shared predicate code.
+fn definition<T: Real, const D: usize>(
+    x: &[SVector<T, D>],
+    r: &[T],
+    mode: SearchMode,
+) -> NeighborList {
+    let nested: Vec<Vec<u32>> = (0..x.len())
+        .map(|i| {
+            (0..x.len())
+                .filter(|&j| {
+                    let mut d2 = T::zero();
+                    for k in 0..D {
+                        let d = x[j][k] - x[i][k];
+                        d2 += d * d;
+                    }
+                    let ri = match mode {
+                        SearchMode::Gather => r[i],
+                        SearchMode::Symmetric => r[i].max(r[j]),
+                    };
+                    j != i && d2 <= ri * ri
+                })
+                .map(|j| j as u32)
+                .collect()
+        })
+        .collect();
+    NeighborList::from_nested(&nested)
+}
+
+fn check<T: Real, const D: usize>(
+    seed: u64,
+    n: usize,
+    far: bool,
+    spread: f64,
+) -> Result<(), TestCaseError>
+where
+    Dim<D>: DimOps<D>,
+{
+    let (x, r) = cloud::<T, D>(seed, n, far, spread);
+    for mode in [SearchMode::Gather, SearchMode::Symmetric] {
+        let radius = Radius::PerParticle(&r);
+        let expected = definition(&x, &r, mode);
+        let brute = BruteForce::new().find(&x, radius, mode).unwrap();
+        prop_assert_eq!(&brute, &expected, "brute force, {:?}", mode);
+        for k in [1, 2, 3] {
+            let cells = CellList::with_cells_per_radius(k)
+                .find(&x, radius, mode)
+                .unwrap();
+            prop_assert_eq!(
+                &cells,
+                &expected,
+                "cell list ({} per radius), {:?}",
+                k,
+                mode
+            );
+        }
+        let tree = KdTreeSearch::new().find(&x, radius, mode).unwrap();
+        prop_assert_eq!(&tree, &expected, "kd-tree, {:?}", mode);
+        if mode == SearchMode::Symmetric {
+            prop_assert!(brute.is_symmetric());
+        }
+        // A uniform radius gives a symmetric gather list.
+        let uniform = CellList::new()
+            .find(&x, Radius::Uniform(r[0]), SearchMode::Gather)
+            .unwrap();
+        prop_assert!(uniform.is_symmetric());
+    }
+    Ok(())
+}
+
+macro_rules! search_tests {
+    ($name:ident, $t:ty, $d:literal) => {
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(64))]
+            #[test]
+            fn $name(seed in any::<u64>(), n in 1usize..300, far in any::<bool>(), spread in 1.0f64..3.0) {
+                check::<$t, $d>(seed, n, far, spread)?;
+            }
+        }
+    };
+}
+
+search_tests!(identical_lists_f32_2d, f32, 2);
+search_tests!(identical_lists_f32_3d, f32, 3);
+search_tests!(identical_lists_f64_2d, f64, 2);
+search_tests!(identical_lists_f64_3d, f64, 3);
+
+/// Points on an exact lattice, where many pairs sit exactly at the radius: all searches agree
+/// on which of those ties are in.
+#[test]
+fn lattice_ties_agree() {
+    let x = neighbors::lattice::cell_centred::<f32, 3>([12, 12, 12], 0.1, [0.3, -1.0, 7.0]);
+    let r = Radius::Uniform(0.3_f32);
+    let brute = BruteForce::new().find(&x, r, SearchMode::Gather).unwrap();
+    assert_eq!(
+        CellList::new().find(&x, r, SearchMode::Gather).unwrap(),
+        brute
+    );
+    assert_eq!(
+        KdTreeSearch::new().find(&x, r, SearchMode::Gather).unwrap(),
+        brute
+    );
+}
+
+/// 1D: the cell list degenerates to a sorted sweep.
+#[test]
+fn one_dimension() {
+    let (x, r) = cloud::<f64, 1>(7, 500, true, 2.0);
+    for mode in [SearchMode::Gather, SearchMode::Symmetric] {
+        let radius = Radius::PerParticle(&r);
+        let brute = BruteForce::new().find(&x, radius, mode).unwrap();
+        assert_eq!(CellList::new().find(&x, radius, mode).unwrap(), brute);
+        assert_eq!(KdTreeSearch::new().find(&x, radius, mode).unwrap(), brute);
+    }
+}
