@@ -4,19 +4,21 @@ use crate::search::{ListBuilder, Predicate, dist2, validate};
 use crate::{Dim, DimOps, NeighborError, NeighborList, NeighborSearch, Radius, Real, SearchMode};
 use nalgebra::SVector;
 
-/// Uniform grid of cubic cells of side `r_max / cells_per_radius`.
+/// Uniform grid of cells of side `r_max / k` across the last axis and `r_max / 2k` along it.
 ///
 /// Particles are bucketed by cell (a counting sort when the grid is dense, a sort of cell keys
 /// when the particles are spread thinly over a large region, e.g. ejecta after a blast) and
-/// their positions copied into cell order. A query visits, for each row of cells along the last
-/// axis, only the cells the sphere of radius `r` can reach, and tests each candidate with the
-/// exact predicate shared by all searches.
+/// their positions copied into cell order. Cells along the last axis are contiguous, so a query
+/// visits rows of cells: for each row the sphere of radius `r` reaches (pruned by the distance
+/// to each slab across), it scans the run of cells the sphere covers along the row, and tests
+/// each candidate with the exact predicate shared by all searches. Thin cells along the row
+/// cut the run close to the sphere at little cost (one row is one contiguous range).
 ///
-/// `cells_per_radius = 2` (cells of half the radius) is the default; the benchmark
-/// `neighbor_build` compares 1, 2 and 3.
+/// `k = 2` is the default; the benchmark `neighbor_build` compares 1, 2 and 3.
 #[derive(Clone, Debug)]
 pub struct CellList<T: Real, const D: usize> {
     cells_per_radius: usize,
+    last_axis_cells_per_radius: usize,
     builder: ListBuilder,
     order: Vec<u32>,
     sorted: Vec<SVector<T, D>>,
@@ -40,15 +42,15 @@ const MAX_CELLS: f64 = (1u64 << 62) as f64;
 #[derive(Clone, Copy, Debug)]
 struct Grid<const D: usize> {
     origin: [f64; D],
-    cell: f64,
-    inv_cell: f64,
+    cell: [f64; D],
+    inv_cell: [f64; D],
     dims: [u64; D],
     strides: [u64; D],
     total: u64,
 }
 
 impl<const D: usize> Grid<D> {
-    fn new<T: Real>(points: &[SVector<T, D>], cell: f64) -> Result<Self, NeighborError> {
+    fn new<T: Real>(points: &[SVector<T, D>], cell: [f64; D]) -> Result<Self, NeighborError> {
         let mut lo = [f64::INFINITY; D];
         let mut hi = [f64::NEG_INFINITY; D];
         for p in points {
@@ -61,7 +63,7 @@ impl<const D: usize> Grid<D> {
         let mut cell = cell;
         loop {
             let cells: Vec<f64> = (0..D)
-                .map(|k| ((hi[k] - lo[k]) / cell).trunc() + 1.0)
+                .map(|k| ((hi[k] - lo[k]) / cell[k]).trunc() + 1.0)
                 .collect();
             let total: f64 = cells.iter().product();
             if total.is_finite() && total <= MAX_CELLS {
@@ -76,15 +78,15 @@ impl<const D: usize> Grid<D> {
                 return Ok(Self {
                     origin: lo,
                     cell,
-                    inv_cell: 1.0 / cell,
+                    inv_cell: cell.map(|c| 1.0 / c),
                     dims,
                     strides,
                     total: total as u64,
                 });
             }
             // Coarser cells keep the keys in range; the list is unchanged, only slower.
-            cell *= 2.0;
-            if !cell.is_finite() {
+            cell = cell.map(|c| 2.0 * c);
+            if !cell.iter().all(|c| c.is_finite()) {
                 return Err(NeighborError::DomainTooLarge {
                     detail: format!("bounding box {lo:?} .. {hi:?}"),
                 });
@@ -96,7 +98,7 @@ impl<const D: usize> Grid<D> {
     fn coord(&self, v: f64, k: usize) -> u64 {
         // Truncation is the floor for the non-negative values that survive the clamp (and
         // avoids a libm call where `floor` is not an instruction).
-        let c = (v - self.origin[k]) * self.inv_cell;
+        let c = (v - self.origin[k]) * self.inv_cell[k];
         if c <= 0.0 {
             0
         } else {
@@ -132,8 +134,8 @@ impl<const D: usize> Grid<D> {
             return;
         }
         for c in lo..=hi {
-            let a = self.origin[axis] + c as f64 * self.cell;
-            let b = a + self.cell;
+            let a = self.origin[axis] + c as f64 * self.cell[axis];
+            let b = a + self.cell[axis];
             let d = if x[axis] < a {
                 a - x[axis]
             } else if x[axis] > b {
@@ -155,10 +157,12 @@ impl<T: Real, const D: usize> CellList<T, D> {
         Self::default()
     }
 
-    /// A cell list with cells of side `r_max / cells_per_radius` (at least 1).
+    /// A cell list with cells of side `r_max / cells_per_radius` (at least 1) across the rows and
+    /// half that along them.
     pub fn with_cells_per_radius(cells_per_radius: usize) -> Self {
         Self {
             cells_per_radius: cells_per_radius.max(1),
+            last_axis_cells_per_radius: 2 * cells_per_radius.max(1),
             builder: ListBuilder::default(),
             order: Vec::new(),
             sorted: Vec::new(),
@@ -182,10 +186,17 @@ impl<T: Real, const D: usize> CellList<T, D> {
         r_max: T,
     ) -> Result<crate::Permutation, NeighborError> {
         let r_max = validate(points, Radius::Uniform(r_max))?;
-        let grid = Grid::new(points, r_max.to_f64() / self.cells_per_radius as f64)?;
+        let grid = Grid::new(points, self.cell_sizes(r_max.to_f64()))?;
         self.bucket(points, &grid);
         Ok(crate::Permutation::from_source(self.order.clone())
             .expect("the bucket order is a permutation"))
+    }
+
+    /// Cell sizes for a largest radius `r_max`.
+    fn cell_sizes(&self, r_max: f64) -> [f64; D] {
+        let mut c = [r_max / self.cells_per_radius as f64; D];
+        c[D - 1] = r_max / self.last_axis_cells_per_radius as f64;
+        c
     }
 
     /// Buckets the particles by cell; returns whether the dense index is used.
@@ -252,7 +263,7 @@ where
         out: &mut NeighborList,
     ) -> Result<(), NeighborError> {
         let r_max = validate(points, radius)?;
-        let grid = Grid::new(points, r_max.to_f64() / self.cells_per_radius as f64)?;
+        let grid = Grid::new(points, self.cell_sizes(r_max.to_f64()))?;
         let dense = self.bucket(points, &grid);
 
         // Pruning runs in f64 on exact copies of the coordinates; the margin covers the
@@ -261,7 +272,7 @@ where
         for k in 0..D {
             extent = extent
                 .max(grid.origin[k].abs())
-                .max((grid.origin[k] + grid.dims[k] as f64 * grid.cell).abs());
+                .max((grid.origin[k] + grid.dims[k] as f64 * grid.cell[k]).abs());
         }
         let rel = 64.0 * T::EPSILON.to_f64();
         let abs = 1e-12 * extent;
