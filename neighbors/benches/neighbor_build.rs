@@ -125,11 +125,16 @@ fn reorder(c: &mut Criterion) {
     let n = lattice_order.len();
     let random = shuffled(n).apply(&lattice_order);
     let morton = morton_order(&random).unwrap().apply(&random);
+    let cells = CellList::<f64, 3>::new()
+        .cell_order(&random, RADIUS)
+        .unwrap()
+        .apply(&random);
     let mut out = vec![Matrix3::zeros(); n];
     for (name, pts) in [
         ("lattice-order", &lattice_order),
         ("random-order", &random),
         ("morton-order", &morton),
+        ("cell-order", &cells),
     ] {
         let list = CellList::new()
             .find(pts, Radius::Uniform(RADIUS), SearchMode::Gather)

@@ -51,7 +51,8 @@ pub trait DimOps<const D: usize>: sealed::Sealed + Copy + Send + Sync + 'static 
     /// Polar decomposition `F = R U` with `R` a rotation and `U` symmetric positive definite;
     /// `None` unless `det F > 0`.
     fn polar<T: Real>(f: &SMatrix<T, D, D>) -> Option<(SMatrix<T, D, D>, SMatrix<T, D, D>)> {
-        if !(Self::det(f) > T::zero()) {
+        // Written to reject NaN as well as non-positive determinants.
+        if Self::det(f).partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
             return None;
         }
         let c = f.transpose() * f;
@@ -59,7 +60,7 @@ pub trait DimOps<const D: usize>: sealed::Sealed + Copy + Send + Sync + 'static 
         let mut sqrt_l = SMatrix::<T, D, D>::zeros();
         let mut inv_sqrt_l = SMatrix::<T, D, D>::zeros();
         for i in 0..D {
-            if !(lambda[i] > T::zero()) {
+            if lambda[i].partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
                 return None;
             }
             let s = lambda[i].sqrt();

@@ -266,7 +266,7 @@ impl Gaussian {
         // The regularised upper incomplete gamma function Q(d/2, c²).
         let x = self.cutoff * self.cutoff;
         let e = (-x).exp();
-        if d % 2 == 0 {
+        if d.is_multiple_of(2) {
             // Q(m, x) = e^(−x) Σ_{k<m} x^k / k!
             let mut term = 1.0;
             let mut sum = 0.0;
