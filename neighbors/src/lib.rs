@@ -37,6 +37,7 @@
 mod brute;
 mod cell_list;
 mod error;
+mod input;
 #[cfg(feature = "kdtree")]
 mod kdtree;
 pub mod lattice;
@@ -49,6 +50,7 @@ pub mod tensor;
 pub use brute::BruteForce;
 pub use cell_list::CellList;
 pub use error::NeighborError;
+pub use input::{InputError, check_len, check_positions, check_positive};
 #[cfg(feature = "kdtree")]
 pub use kdtree::KdTreeSearch;
 pub use list::NeighborList;

@@ -159,15 +159,20 @@ mod tests {
     #[test]
     fn rejects_bad_input() {
         let empty: Vec<Vector3<f32>> = vec![];
-        assert_eq!(morton_order(&empty), Err(NeighborError::EmptyPointSet));
+        assert_eq!(
+            morton_order(&empty),
+            Err(NeighborError::Input(crate::InputError::Empty))
+        );
         let bad = vec![Vector3::new(0.0, f32::NAN, 0.0)];
         assert!(matches!(
             morton_order(&bad),
-            Err(NeighborError::NonFiniteCoordinate {
-                index: 0,
-                axis: 1,
-                ..
-            })
+            Err(NeighborError::Input(
+                crate::InputError::NonFiniteCoordinate {
+                    index: 0,
+                    axis: 1,
+                    ..
+                }
+            ))
         ));
     }
 }

@@ -81,25 +81,12 @@ pub(crate) fn validate<T: Real, const D: usize>(
     points: &[SVector<T, D>],
     radius: Radius<'_, T>,
 ) -> Result<T, NeighborError> {
-    if points.is_empty() {
-        return Err(NeighborError::EmptyPointSet);
-    }
+    crate::input::check_positions(points)?;
     if points.len() > u32::MAX as usize {
         return Err(NeighborError::TooManyParticles {
             count: points.len(),
             max: u32::MAX as usize,
         });
-    }
-    for (index, p) in points.iter().enumerate() {
-        for axis in 0..D {
-            if !p[axis].is_finite() {
-                return Err(NeighborError::NonFiniteCoordinate {
-                    index,
-                    axis,
-                    value: p[axis].to_f64(),
-                });
-            }
-        }
     }
     let ok = |r: T| r.is_finite() && r > T::zero();
     match radius {
@@ -113,12 +100,7 @@ pub(crate) fn validate<T: Real, const D: usize>(
             Ok(r)
         }
         Radius::PerParticle(rs) => {
-            if rs.len() != points.len() {
-                return Err(NeighborError::RadiusCountMismatch {
-                    expected: points.len(),
-                    got: rs.len(),
-                });
-            }
+            crate::input::check_len("search radii", points.len(), rs.len())?;
             let mut max = T::zero();
             for (index, &r) in rs.iter().enumerate() {
                 if !ok(r) {

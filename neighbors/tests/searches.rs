@@ -3,8 +3,8 @@
 
 use nalgebra::{Vector1, Vector2, Vector3};
 use neighbors::{
-    AnySearch, BruteForce, CellList, KdTreeSearch, NeighborError, NeighborList, NeighborSearch,
-    Radius, SearchMethod, SearchMode,
+    AnySearch, BruteForce, CellList, InputError, KdTreeSearch, NeighborError, NeighborList,
+    NeighborSearch, Radius, SearchMethod, SearchMode,
 };
 
 fn all_methods<const D: usize>() -> Vec<AnySearch<f64, D>>
@@ -114,7 +114,7 @@ fn bad_input_is_a_typed_error() {
         let empty: Vec<Vector2<f64>> = vec![];
         assert_eq!(
             s.find(&empty, Radius::Uniform(1.0), SearchMode::Gather),
-            Err(NeighborError::EmptyPointSet)
+            Err(NeighborError::Input(InputError::Empty))
         );
         for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
             let e = s
@@ -142,10 +142,11 @@ fn bad_input_is_a_typed_error() {
             .unwrap_err();
         assert_eq!(
             e,
-            NeighborError::RadiusCountMismatch {
+            NeighborError::Input(InputError::LengthMismatch {
+                what: "search radii",
                 expected: 2,
                 got: 1
-            }
+            })
         );
         let nan = vec![Vector2::new(0.0, 0.0), Vector2::new(f64::NAN, 0.0)];
         let e = s
@@ -153,11 +154,11 @@ fn bad_input_is_a_typed_error() {
             .unwrap_err();
         assert!(matches!(
             e,
-            NeighborError::NonFiniteCoordinate {
+            NeighborError::Input(InputError::NonFiniteCoordinate {
                 index: 1,
                 axis: 0,
                 ..
-            }
+            })
         ));
     }
 }

@@ -10,7 +10,7 @@
 
 use crate::{InfluenceFunction, PdError};
 use nalgebra::{SMatrix, SVector};
-use neighbors::{NeighborList, Real};
+use neighbors::{NeighborList, Real, check_len, check_positions, check_positive};
 
 /// Checks per-particle arrays of a body against its reference positions.
 pub(crate) fn check_body<T: Real, const D: usize>(
@@ -20,44 +20,12 @@ pub(crate) fn check_body<T: Real, const D: usize>(
     bonds: &NeighborList,
 ) -> Result<(), PdError> {
     let n = reference.len();
-    if n == 0 {
-        return Err(PdError::EmptyParticleSet);
-    }
-    for (index, p) in reference.iter().enumerate() {
-        if let Some(axis) = (0..D).find(|&k| !p[k].is_finite()) {
-            return Err(PdError::Neighbor(
-                neighbors::NeighborError::NonFiniteCoordinate {
-                    index,
-                    axis,
-                    value: p[axis].to_f64(),
-                },
-            ));
-        }
-    }
-    for (what, got) in [
-        ("volumes", volumes.len()),
-        ("horizons", horizons.len()),
-        ("bond list", bonds.len()),
-    ] {
-        if got != n {
-            return Err(PdError::LengthMismatch {
-                what,
-                expected: n,
-                got,
-            });
-        }
-    }
-    for (what, values) in [("volume", volumes), ("horizon", horizons)] {
-        for (index, &v) in values.iter().enumerate() {
-            if !(v.is_finite() && v > T::zero()) {
-                return Err(PdError::InvalidParticleValue {
-                    what,
-                    index,
-                    value: v.to_f64(),
-                });
-            }
-        }
-    }
+    check_positions(reference)?;
+    check_len("volumes", n, volumes.len())?;
+    check_len("horizons", n, horizons.len())?;
+    check_len("bond list", n, bonds.len())?;
+    check_positive("volume", volumes)?;
+    check_positive("horizon", horizons)?;
     Ok(())
 }
 
@@ -96,18 +64,8 @@ pub fn force_density<T: Real, const D: usize, W: InfluenceFunction<T, D>>(
     k_inv: &[SMatrix<T, D, D>],
 ) -> Result<Vec<SVector<T, D>>, PdError> {
     check_body(reference, volumes, horizons, bonds)?;
-    for (what, got) in [
-        ("stresses", p.len()),
-        ("inverse shape tensors", k_inv.len()),
-    ] {
-        if got != reference.len() {
-            return Err(PdError::LengthMismatch {
-                what,
-                expected: reference.len(),
-                got,
-            });
-        }
-    }
+    check_len("stresses", reference.len(), p.len())?;
+    check_len("inverse shape tensors", reference.len(), k_inv.len())?;
     Ok((0..reference.len())
         .map(|a| {
             let pk_a = p[a] * k_inv[a];
@@ -192,6 +150,6 @@ mod tests {
             );
         }
         let e = shape_tensors::<f64, 3, _>(&Constant, &[], &[], &[], &NeighborList::new());
-        assert_eq!(e.unwrap_err(), PdError::EmptyParticleSet);
+        assert_eq!(e.unwrap_err(), PdError::Input(neighbors::InputError::Empty));
     }
 }

@@ -16,7 +16,9 @@
 
 use crate::{Kernel, SphError};
 use nalgebra::{SMatrix, SVector};
-use neighbors::{Dim, DimOps, NeighborList, Real, rcond};
+use neighbors::{
+    Dim, DimOps, NeighborList, Real, check_len, check_positions, check_positive, rcond,
+};
 
 /// Checks per-particle arrays against the number of positions.
 pub(crate) fn check_particles<T: Real, const D: usize>(
@@ -26,50 +28,12 @@ pub(crate) fn check_particles<T: Real, const D: usize>(
     neighbors: &NeighborList,
 ) -> Result<(), SphError> {
     let n = positions.len();
-    if n == 0 {
-        return Err(SphError::EmptyParticleSet);
-    }
-    for (what, got) in [
-        ("volumes", volumes.len()),
-        ("smoothing lengths", h.len()),
-        ("neighbour list", neighbors.len()),
-    ] {
-        if got != n {
-            return Err(SphError::LengthMismatch {
-                what,
-                expected: n,
-                got,
-            });
-        }
-    }
-    for (index, &v) in h.iter().enumerate() {
-        if !(v.is_finite() && v > T::zero()) {
-            return Err(SphError::InvalidSmoothingLength {
-                index,
-                value: v.to_f64(),
-            });
-        }
-    }
-    for (index, p) in positions.iter().enumerate() {
-        if let Some(axis) = (0..D).find(|&k| !p[k].is_finite()) {
-            return Err(SphError::Neighbor(
-                neighbors::NeighborError::NonFiniteCoordinate {
-                    index,
-                    axis,
-                    value: p[axis].to_f64(),
-                },
-            ));
-        }
-    }
-    for (index, &v) in volumes.iter().enumerate() {
-        if !(v.is_finite() && v > T::zero()) {
-            return Err(SphError::InvalidParticleValue {
-                what: "volume",
-                index,
-                value: v.to_f64(),
-            });
-        }
-    }
+    check_positions(positions)?;
+    check_len("volumes", n, volumes.len())?;
+    check_len("smoothing lengths", n, h.len())?;
+    check_len("neighbour list", n, neighbors.len())?;
+    check_positive("smoothing length", h)?;
+    check_positive("volume", volumes)?;
     Ok(())
 }
 
@@ -148,18 +112,8 @@ pub fn stress_divergence<T: Real, const D: usize, K: Kernel<T, D>>(
     m_inv: &[SMatrix<T, D, D>],
 ) -> Result<Vec<SVector<T, D>>, SphError> {
     check_particles(positions, volumes, h, neighbors)?;
-    for (what, got) in [
-        ("stresses", stress.len()),
-        ("inverse corrections", m_inv.len()),
-    ] {
-        if got != positions.len() {
-            return Err(SphError::LengthMismatch {
-                what,
-                expected: positions.len(),
-                got,
-            });
-        }
-    }
+    check_len("stresses", positions.len(), stress.len())?;
+    check_len("inverse corrections", positions.len(), m_inv.len())?;
     Ok((0..positions.len())
         .map(|a| {
             let sa = stress[a] * m_inv[a];
@@ -181,7 +135,7 @@ mod tests {
     use super::*;
     use crate::CubicSpline;
     use nalgebra::{Matrix2, Vector2};
-    use neighbors::{BruteForce, NeighborSearch, Radius, SearchMode};
+    use neighbors::{BruteForce, InputError, NeighborSearch, Radius, SearchMode};
 
     fn pair() -> (Vec<Vector2<f64>>, NeighborList) {
         let x = vec![Vector2::new(0.0, 0.0), Vector2::new(0.5, 0.0)];
@@ -197,32 +151,32 @@ mod tests {
         let k = CubicSpline;
         for bad in [0.0, -0.1, f64::NAN, f64::INFINITY] {
             let e = correction_matrices(&k, &x, &[1.0, 1.0], &[0.5, bad], &l).unwrap_err();
-            assert!(
-                matches!(e, SphError::InvalidSmoothingLength { index: 1, .. }),
-                "{e}"
+            assert_eq!(
+                e.to_string(),
+                format!("smoothing length of particle 1 is {bad}; expected a finite value > 0")
             );
             let e = correction_matrices(&k, &x, &[bad, 1.0], &[0.5, 0.5], &l).unwrap_err();
             assert!(matches!(
                 e,
-                SphError::InvalidParticleValue {
+                SphError::Input(InputError::NotPositive {
                     what: "volume",
                     index: 0,
                     ..
-                }
+                })
             ));
         }
         let e = correction_matrices(&k, &x, &[1.0], &[0.5, 0.5], &l).unwrap_err();
         assert_eq!(
             e,
-            SphError::LengthMismatch {
+            SphError::Input(InputError::LengthMismatch {
                 what: "volumes",
                 expected: 2,
                 got: 1
-            }
+            })
         );
         let empty: Vec<Vector2<f64>> = vec![];
         let e = correction_matrices(&k, &empty, &[], &[], &NeighborList::new()).unwrap_err();
-        assert_eq!(e, SphError::EmptyParticleSet);
+        assert_eq!(e, SphError::Input(InputError::Empty));
         let nan = vec![Vector2::new(0.0, f64::NAN), Vector2::new(0.5, 0.0)];
         let e = correction_matrices(&k, &nan, &[1.0, 1.0], &[0.5, 0.5], &l).unwrap_err();
         assert!(

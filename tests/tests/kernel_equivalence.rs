@@ -38,6 +38,41 @@ where
     (list, support)
 }
 
+/// A random cloud with its symmetric list, and K (pd-core) and M (sph-core) on it.
+struct Cloud<T: Real, const D: usize> {
+    x: Vec<SVector<T, D>>,
+    v: Vec<T>,
+    h: Vec<T>,
+    horizon: Vec<T>,
+    list: neighbors::NeighborList,
+    k: Vec<SMatrix<T, D, D>>,
+    m: Vec<SMatrix<T, D, D>>,
+}
+
+fn cloud<T: Real, const D: usize, K: Kernel<T, D>>(
+    kernel: K,
+    seed: u64,
+    n: usize,
+    h_lo: f64,
+) -> Cloud<T, D>
+where
+    Dim<D>: DimOps<D>,
+{
+    let (x, v, h) = random_cloud::<T, D>(seed, n, h_lo, 2.0);
+    let (list, horizon) = bonds(&kernel, &x, &h);
+    let k = pd_core::shape_tensors(&KernelInfluence::new(kernel), &x, &v, &horizon, &list).unwrap();
+    let m = correction_matrices(&kernel, &x, &v, &h, &list).unwrap();
+    Cloud {
+        x,
+        v,
+        h,
+        horizon,
+        list,
+        k,
+        m,
+    }
+}
+
 fn check_k_equals_m<T: Real, const D: usize, K: Kernel<T, D>>(
     kernel: K,
     seed: u64,
@@ -46,11 +81,7 @@ fn check_k_equals_m<T: Real, const D: usize, K: Kernel<T, D>>(
 where
     Dim<D>: DimOps<D>,
 {
-    let (x, v, h) = random_cloud::<T, D>(seed, n, 0.8, 2.0);
-    let (list, horizon) = bonds(&kernel, &x, &h);
-    let omega = KernelInfluence::new(kernel);
-    let k = pd_core::shape_tensors(&omega, &x, &v, &horizon, &list).unwrap();
-    let m = correction_matrices(&kernel, &x, &v, &h, &list).unwrap();
+    let Cloud { list, k, m, .. } = cloud(kernel, seed, n, 0.8);
     let eps = T::EPSILON.to_f64();
     for a in 0..n {
         let tr = k[a].trace().to_f64();
@@ -81,11 +112,16 @@ fn check_forces_equal<T: Real, const D: usize, K: Kernel<T, D>>(
 where
     Dim<D>: DimOps<D>,
 {
-    let (x, v, h) = random_cloud::<T, D>(seed, n, 1.2, 2.0);
-    let (list, horizon) = bonds(&kernel, &x, &h);
+    let Cloud {
+        x,
+        v,
+        h,
+        horizon,
+        list,
+        k,
+        m,
+    } = cloud(kernel, seed, n, 1.2);
     let omega = KernelInfluence::new(kernel);
-    let k = pd_core::shape_tensors(&omega, &x, &v, &horizon, &list).unwrap();
-    let m = correction_matrices(&kernel, &x, &v, &h, &list).unwrap();
     let mut rng = SplitMix(seed ^ 0xABCD);
     let sigma: Vec<SMatrix<T, D, D>> = (0..n).map(|_| random_stress(&mut rng)).collect();
 
