@@ -42,8 +42,9 @@ pub trait Real:
     fn c(x: f64) -> Self;
     /// Converts to `f64` (exact for both types).
     fn to_f64(self) -> f64;
-    /// Converts a count to this type.
-    fn from_usize(n: usize) -> Self {
+    /// Converts a count to this type. (Named so as not to collide with
+    /// `num_traits::FromPrimitive::from_usize`, which `RealField` brings into scope.)
+    fn count(n: usize) -> Self {
         Self::c(n as f64)
     }
 }

@@ -224,6 +224,8 @@ impl ListBuilder {
 /// The three searches behind one type, chosen at run time (e.g. from a scene file).
 ///
 /// Dispatch happens once per list build, never per pair.
+// One search object exists per solver, so the size difference of the variants costs nothing.
+#[allow(clippy::large_enum_variant)]
 pub enum AnySearch<T: Real, const D: usize>
 where
     Dim<D>: DimOps<D>,
