@@ -194,27 +194,32 @@ where
             )
         };
         let mut r = residual(&up);
+        // Relative to the largest stress of the point (or target), so that a zero target is
+        // met to the same absolute accuracy as the other components.
         let scale = |up: &crate::Update<T, M::State>| {
             let s = model.stress3(&up.state);
+            let smax = s.iter().fold(0.0_f64, |a, x| a.max(x.to_f64().abs()));
             free.iter()
-                .map(|&i| target(i).abs().max(s[(i, i)].abs()).to_f64())
-                .fold(0.0, f64::max)
+                .map(|&i| target(i).abs().to_f64())
+                .fold(smax, f64::max)
                 .max(1e-30)
         };
         let modulus = model.elasticity().p_wave_modulus().to_f64();
         let mut iterations = 0;
         while !free.is_empty() && r.amax() > rel_tol.to_f64() * scale(&up) {
             if iterations == 50 {
-                return Err(MaterialError::InvalidParameter {
-                    name: "drive_mixed",
-                    value: r.amax(),
-                    expected: "a stress-controlled step that converges within 50 Newton iterations",
+                return Err(MaterialError::NoConvergence {
+                    what: "the stress-controlled step of drive_mixed",
+                    residual: r.amax(),
+                    iterations,
                 });
             }
             // Finite-difference Jacobian of the controlled stresses in the free stretches,
             // each column a fresh trial from the committed state.
             let mut jac = DMatrix::<f64>::zeros(free.len(), free.len());
-            let eps = (T::EPSILON.to_f64()).sqrt().max(1e-7);
+            // A perturbation of √ε times the point's typical strain (stress / modulus): small
+            // enough not to cross the yield surface needlessly, large enough for round-off.
+            let eps = T::EPSILON.to_f64().sqrt() * (scale(&up) / modulus).max(1e-6);
             for (col, &j) in free.iter().enumerate() {
                 let mut fp = f_new;
                 fp[(j, j)] += T::c(eps);

@@ -135,8 +135,8 @@ pub struct Return<T: Real> {
     pub state: DruckerPragerState<T>,
     /// The plastic multiplier of the step.
     pub delta_gamma: T,
-    /// Δεᵖ of the step.
-    pub plastic_strain_increment: Matrix3<T>,
+    /// σⁿ⁺¹ : Δεᵖ, the plastic work of the step per unit current volume (≥ 0).
+    pub plastic_work: T,
     /// Which branch.
     pub branch: Branch,
     /// Newton iterations on Δγ (0 for elastic and apex steps).
@@ -327,27 +327,42 @@ impl<T: Real> DruckerPrager<T> {
 
     /// The return mapping of Eqs. (62)–(66) from a trial stress, with the internal variables of
     /// the committed state.
+    #[inline]
     pub fn return_map(&self, committed: &DruckerPragerState<T>, trial: &Matrix3<T>) -> Return<T> {
-        let k = self.elasticity.bulk();
-        let mu = self.elasticity.shear();
-        let two_mu = T::c(2.0) * mu;
         let p_tr = mean(trial);
         let s_tr = deviator(trial);
         let s_norm = norm(&s_tr);
         let (a_phi, b_phi, b_psi) = self.coefficients(committed);
-        let c = committed.cohesion;
-        let f_tr = s_norm - (a_phi * c - b_phi * p_tr);
-        let mut state = *committed;
-        state.stress = *trial;
+        let f_tr = s_norm - (a_phi * committed.cohesion - b_phi * p_tr);
         if f_tr <= T::zero() {
+            let mut state = *committed;
+            state.stress = *trial;
             return Return {
                 state,
                 delta_gamma: T::zero(),
-                plastic_strain_increment: Matrix3::zeros(),
+                plastic_work: T::zero(),
                 branch: Branch::Elastic,
                 iterations: 0,
             };
         }
+        self.plastic_return(committed, p_tr, &s_tr, s_norm, f_tr, (a_phi, b_phi, b_psi))
+    }
+
+    /// The plastic part of [`DruckerPrager::return_map`], for a trial state with f_tr > 0.
+    #[inline(never)]
+    fn plastic_return(
+        &self,
+        committed: &DruckerPragerState<T>,
+        p_tr: T,
+        s_tr: &Matrix3<T>,
+        s_norm: T,
+        f_tr: T,
+        (a_phi, b_phi, b_psi): (T, T, T),
+    ) -> Return<T> {
+        let k = self.elasticity.bulk();
+        let two_mu = T::c(2.0) * self.elasticity.shear();
+        let c = committed.cohesion;
+        let mut state = *committed;
 
         // Hardening rates per unit Δγ, at the trial state (Eqs. 58–60).
         let phi_n = committed.friction;
@@ -388,6 +403,17 @@ impl<T: Real> DruckerPrager<T> {
         let mut dg = T::zero();
         let mut r = f_tr;
         let mut iterations = 0;
+        if rate_phi == T::zero() {
+            // Linear in Δγ (the angle is fixed): Eq. (64) with the cohesion term is exact,
+            // unless softening would drive c below zero, where the kink needs Newton.
+            let chi = two_mu + k * b_phi * b_psi + rate_c * a_phi;
+            let dg1 = f_tr / chi;
+            if c + rate_c * dg1 >= T::zero() {
+                dg = dg1;
+                r = T::zero();
+                iterations = 1;
+            }
+        }
         while iterations < 25 && r.abs() > tol {
             let (c1, phi1, _) = internal(dg);
             let (a1, b1, da, db) = if rate_phi == T::zero() {
@@ -429,37 +455,45 @@ impl<T: Real> DruckerPrager<T> {
             } else {
                 p_tr
             };
-            let deps = s_tr / two_mu + Matrix3::identity() * ((p_tr - p_apex) / (T::c(3.0) * k));
+            // Δεᵖ = s_tr / 2μ + (p_tr − p_apex)/(3K) I, so σ : Δεᵖ = p_apex (p_tr − p_apex)/K.
+            let dev = s_norm / two_mu;
+            let vol = (p_tr - p_apex) / k;
             state.stress = Matrix3::identity() * p_apex;
             state.cohesion = c1;
             state.friction = phi1;
             state.dilation = psi1;
             state.plastic_multiplier += dg_apex;
-            state.plastic_strain += T::c((2.0f64 / 3.0).sqrt()) * norm(&deps);
+            state.plastic_strain +=
+                T::c((2.0f64 / 3.0).sqrt()) * (dev * dev + vol * vol / T::c(3.0)).sqrt();
             return Return {
                 state,
                 delta_gamma: dg_apex,
-                plastic_strain_increment: deps,
+                plastic_work: p_apex * vol,
                 branch: Branch::Apex,
                 iterations,
             };
         }
 
         let (c1, phi1, psi1) = internal(dg);
-        let n_hat = s_tr / s_norm;
+        // s = s_tr (1 − 2μΔγ/‖s_tr‖), p′ = p′_tr − K B(ψ) Δγ (Eq. 65).
+        let shrink = T::one() - two_mu * dg / s_norm;
         let p1 = p_tr - k * b_psi * dg;
-        let s1 = s_tr * (T::one() - two_mu * dg / s_norm);
-        state.stress = s1 + Matrix3::identity() * p1;
+        state.stress = *s_tr * shrink;
+        state.stress[(0, 0)] += p1;
+        state.stress[(1, 1)] += p1;
+        state.stress[(2, 2)] += p1;
         state.cohesion = c1;
         state.friction = phi1;
         state.dilation = psi1;
-        let deps = (n_hat + Matrix3::identity() * (b_psi / T::c(3.0))) * dg;
         state.plastic_multiplier += dg;
-        state.plastic_strain += T::c((2.0f64 / 3.0).sqrt()) * norm(&deps);
+        // Δεᵖ = Δγ (n̂ + B(ψ)/3 I) with n̂ a unit deviator: ‖Δεᵖ‖ = Δγ √(1 + B(ψ)²/3) and
+        // σ : Δεᵖ = Δγ (‖s‖ + B(ψ) p′).
+        state.plastic_strain +=
+            T::c((2.0f64 / 3.0).sqrt()) * dg * (T::one() + b_psi * b_psi / T::c(3.0)).sqrt();
         Return {
             state,
             delta_gamma: dg,
-            plastic_strain_increment: deps,
+            plastic_work: dg * (s_norm * shrink + b_psi * p1),
             branch: Branch::Plastic,
             iterations,
         }
@@ -494,11 +528,7 @@ where
         let rotated = inc.rotate(&committed.stress);
         let trial = rotated + self.elasticity.apply(&inc.strain);
         let ret = self.return_map(committed, &trial);
-        let dissipation = if ret.branch == Branch::Elastic {
-            T::zero()
-        } else {
-            inc.j_mid * crate::tensor::ddot(&ret.state.stress, &ret.plastic_strain_increment)
-        };
+        let dissipation = inc.j_mid * ret.plastic_work;
         Update {
             work: midpoint_work(inc, &rotated, &ret.state.stress),
             state: ret.state,

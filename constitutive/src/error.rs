@@ -26,6 +26,16 @@ pub enum MaterialError {
         /// "start", "middle" or "end".
         at: &'static str,
     },
+    /// An iteration of the material-point driver did not converge.
+    #[error("{what} did not converge (residual {residual:e} after {iterations} iterations)")]
+    NoConvergence {
+        /// What was iterated.
+        what: &'static str,
+        /// The last residual.
+        residual: f64,
+        /// Iterations taken.
+        iterations: u32,
+    },
     /// The kinematics handed to the update contain NaN or infinity.
     #[error("non-finite deformation gradient handed to the material update")]
     NonFiniteKinematics,

@@ -20,7 +20,9 @@
 //! what it costs.
 
 use crate::MaterialError;
-use crate::tensor::{cayley_rotation, embed, embed_gradient, sym};
+use crate::tensor::{
+    cayley_rotation, embed, embed_gradient, inverse_and_det, mul, rotate_symmetric, sym,
+};
 use nalgebra::{Matrix3, SMatrix};
 use neighbors::{Dim, DimOps, Real};
 
@@ -86,35 +88,24 @@ where
     /// The Hughes–Winget increment: G, γ, Q and the Jacobians.
     #[inline]
     pub fn increment(&self) -> Result<Increment<T>, MaterialError> {
-        if !self
-            .grad_u
-            .iter()
-            .chain(self.grad_du.iter())
-            .all(|x| x.is_finite())
-        {
-            return Err(MaterialError::NonFiniteKinematics);
-        }
         let f_mid = embed_gradient(&self.f_mid());
         let f_new = embed_gradient(&self.f_new());
-        let j_mid = Dim::<3>::det(&f_mid);
+        let (f_mid_inv, j_mid) = inverse_and_det(&f_mid);
         let j_new = Dim::<3>::det(&f_new);
-        if j_mid.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
-            return Err(MaterialError::InvertedDeformation {
-                det: j_mid.to_f64(),
-                at: "middle",
-            });
+        // Every entry of F enters its determinant with a cofactor, so a NaN or infinite input
+        // makes det F NaN or infinite: checking the two determinants catches it.
+        for (j, at) in [(j_mid, "middle"), (j_new, "end")] {
+            if !j.is_finite() {
+                return Err(MaterialError::NonFiniteKinematics);
+            }
+            if !(j > T::zero()) {
+                return Err(MaterialError::InvertedDeformation {
+                    det: j.to_f64(),
+                    at,
+                });
+            }
         }
-        if j_new.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) {
-            return Err(MaterialError::InvertedDeformation {
-                det: j_new.to_f64(),
-                at: "end",
-            });
-        }
-        let f_mid_inv = Dim::<3>::inverse(&f_mid).ok_or(MaterialError::InvertedDeformation {
-            det: j_mid.to_f64(),
-            at: "middle",
-        })?;
-        let g = embed(&self.grad_du) * f_mid_inv;
+        let g = mul(&embed(&self.grad_du), &f_mid_inv);
         Ok(Increment {
             strain: sym(&g),
             rotation: cayley_rotation(&g),
@@ -135,10 +126,10 @@ impl<T: Real> Increment<T> {
         }
     }
 
-    /// σ̌ = Q σ Qᵀ (Eq. 75 as corrected).
+    /// σ̌ = Q σ Qᵀ (Eq. 75 as corrected), for a symmetric σ.
     #[inline(always)]
     pub fn rotate(&self, sigma: &Matrix3<T>) -> Matrix3<T> {
-        self.rotation * sigma * self.rotation.transpose()
+        rotate_symmetric(&self.rotation, sigma)
     }
 }
 

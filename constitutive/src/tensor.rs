@@ -36,7 +36,7 @@ pub fn project<T: Real, const D: usize>(m: &Matrix3<T>) -> SMatrix<T, D, D> {
 /// tr(σ)/3 (tension positive: the paper's p′; the pressure is its negative).
 #[inline(always)]
 pub fn mean<T: Real>(m: &Matrix3<T>) -> T {
-    (m[(0, 0)] + m[(1, 1)] + m[(2, 2)]) / T::c(3.0)
+    (m[(0, 0)] + m[(1, 1)] + m[(2, 2)]) * T::c(1.0 / 3.0)
 }
 
 /// The deviator m − tr(m)/3 I.
@@ -53,7 +53,7 @@ pub fn deviator<T: Real>(m: &Matrix3<T>) -> Matrix3<T> {
 /// Frobenius norm ‖m‖ = √(m : m).
 #[inline(always)]
 pub fn norm<T: Real>(m: &Matrix3<T>) -> T {
-    m.iter().fold(T::zero(), |a, &x| a + x * x).sqrt()
+    m.dot(m).sqrt()
 }
 
 /// a : b.
@@ -87,8 +87,49 @@ pub fn cayley_rotation<T: Real>(g: &Matrix3<T>) -> Matrix3<T> {
         w.x,
         T::zero(),
     );
-    let scale = T::one() / (T::one() + T::c(0.25) * w.norm_squared());
-    Matrix3::identity() + (wm + wm * wm * half) * scale
+    let scale = T::one() / (T::one() + T::c(0.25) * (w.x * w.x + w.y * w.y + w.z * w.z));
+    Matrix3::identity() + (wm + mul(&wm, &wm) * half) * scale
+}
+
+/// The product a b, written out (nalgebra's generic product does not unroll for a generic
+/// scalar, and this is on every particle's path every step).
+#[inline(always)]
+pub fn mul<T: Real>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| a[(i, 0)] * b[(0, j)] + a[(i, 1)] * b[(1, j)] + a[(i, 2)] * b[(2, j)])
+}
+
+/// The inverse and determinant of a 3 × 3 tensor from one set of cofactors; the inverse is
+/// meaningful only when the determinant is finite and non-zero (the caller checks).
+#[inline(always)]
+pub fn inverse_and_det<T: Real>(a: &Matrix3<T>) -> (Matrix3<T>, T) {
+    let c00 = a[(1, 1)] * a[(2, 2)] - a[(1, 2)] * a[(2, 1)];
+    let c01 = a[(1, 2)] * a[(2, 0)] - a[(1, 0)] * a[(2, 2)];
+    let c02 = a[(1, 0)] * a[(2, 1)] - a[(1, 1)] * a[(2, 0)];
+    let det = a[(0, 0)] * c00 + a[(0, 1)] * c01 + a[(0, 2)] * c02;
+    let s = T::one() / det;
+    let inv = Matrix3::new(
+        c00 * s,
+        (a[(0, 2)] * a[(2, 1)] - a[(0, 1)] * a[(2, 2)]) * s,
+        (a[(0, 1)] * a[(1, 2)] - a[(0, 2)] * a[(1, 1)]) * s,
+        c01 * s,
+        (a[(0, 0)] * a[(2, 2)] - a[(0, 2)] * a[(2, 0)]) * s,
+        (a[(0, 2)] * a[(1, 0)] - a[(0, 0)] * a[(1, 2)]) * s,
+        c02 * s,
+        (a[(0, 1)] * a[(2, 0)] - a[(0, 0)] * a[(2, 1)]) * s,
+        (a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)]) * s,
+    );
+    (inv, det)
+}
+
+/// Q S Qᵀ for a symmetric S, computing the six independent entries.
+#[inline(always)]
+pub fn rotate_symmetric<T: Real>(q: &Matrix3<T>, s: &Matrix3<T>) -> Matrix3<T> {
+    let qs = mul(q, s);
+    let e = |i: usize, j: usize| {
+        qs[(i, 0)] * q[(j, 0)] + qs[(i, 1)] * q[(j, 1)] + qs[(i, 2)] * q[(j, 2)]
+    };
+    let (xx, yy, zz, xy, xz, yz) = (e(0, 0), e(1, 1), e(2, 2), e(0, 1), e(0, 2), e(1, 2));
+    Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz)
 }
 
 /// The symmetric part (G + Gᵀ)/2.
@@ -111,6 +152,15 @@ mod tests {
         let i = Matrix3::identity();
         let reference = (i - w * 0.5).try_inverse().unwrap() * (i + w * 0.5);
         assert!((q - reference).norm() < 1e-15);
+    }
+
+    #[test]
+    fn written_out_products_match_nalgebra() {
+        let a = Matrix3::new(0.3, -1.2, 2.0, 0.7, 0.1, -0.4, 1.5, 2.2, -0.9_f64);
+        let b = Matrix3::new(1.1, 0.2, -0.3, 0.5, -0.7, 0.9, -1.3, 0.4, 0.6_f64);
+        assert!((mul(&a, &b) - a * b).norm() < 1e-15);
+        let s = (b + b.transpose()) * 0.5;
+        assert!((rotate_symmetric(&a, &s) - a * s * a.transpose()).norm() < 1e-14);
     }
 
     #[test]
