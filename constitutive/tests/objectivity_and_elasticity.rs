@@ -97,6 +97,14 @@ where
     let end = to64(&model.stress3(h.last()));
     let tol = 4.0 * steps as f64 * T::EPSILON.to_f64() * sigma0.norm();
     let err = (end - expected).norm();
+    println!(
+        "{} {} rotated {:.0}°: |σ − RσRᵀ| / |σ| = {:.1e} (bound {:.1e})",
+        model.name(),
+        T::NAME,
+        angle.to_degrees(),
+        err / sigma0.norm(),
+        tol / sigma0.norm()
+    );
     assert!(
         err <= tol,
         "{} {} at {angle} rad: |σ − RσRᵀ| = {err:e} > {tol:e}",
