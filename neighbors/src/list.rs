@@ -103,6 +103,16 @@ impl NeighborList {
         })
     }
 
+    /// Keeps the rows of the first `rows` particles only (their rows may still name particles
+    /// beyond: e.g. mirror images that take part in bonds but have no bonds of their own).
+    pub fn truncate_rows(&mut self, rows: usize) {
+        if rows < self.len() {
+            let end = self.offsets[rows];
+            self.offsets.truncate(rows + 1);
+            self.indices.truncate(end);
+        }
+    }
+
     /// Heap memory held by the list, in bytes.
     pub fn memory_bytes(&self) -> usize {
         self.offsets.capacity() * core::mem::size_of::<usize>()
@@ -124,7 +134,10 @@ mod tests {
         assert_eq!(l.total_pairs(), 3);
         // 0 lists 1 but 1 does not list 0.
         assert!(!l.is_symmetric());
-        let sym = NeighborList::from_nested(&[vec![1, 2], vec![0], vec![0]]);
+        let mut sym = NeighborList::from_nested(&[vec![1, 2], vec![0], vec![0]]);
         assert!(sym.is_symmetric());
+        sym.truncate_rows(1);
+        assert_eq!(sym.len(), 1);
+        assert_eq!(sym.neighbors(0), &[1, 2]);
     }
 }

@@ -21,10 +21,21 @@
 //! ```
 #![warn(missing_docs)]
 
+mod body;
 mod error;
 mod influence;
+pub mod loads;
 mod shape;
+pub mod solver;
+mod stiffness;
 
+pub use body::{Body, Bonds, Images, ShapeRule, ShapeTensors, SymmetryPlane, gradient};
 pub use error::PdError;
 pub use influence::{Conical, Constant, GaussianInfluence, InfluenceFunction, Parabolic};
+pub use loads::{Constraint, Load, RigidWall, TimeFunction};
 pub use shape::{force_density, shape_tensors};
+pub use solver::{
+    Adr, AdrReport, Damage, Energies, Options, PdSolver, QuasiStatic, QuasiStaticReport,
+    Stabilization, StableStep, Viscosity,
+};
+pub use stiffness::stiffness_bound;

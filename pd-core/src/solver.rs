@@ -1,0 +1,1080 @@
+//! The correspondence peridynamics solver: kinematics, material update, forces (with optional
+//! artificial viscosity and zero-energy-mode stabilisation), bond breaking, explicit time
+//! integration and the energy budget.
+//!
+//! One explicit step (velocity Verlet) from tⁿ to tⁿ⁺¹:
+//! 1. half kick and drift: v ← v + ½Δt a, Δu = Δt v (velocity constraints applied), u ← u + Δu;
+//! 2. ∇Δu (Eq. 69) from the displacement increments, never from differences of positions
+//!    (PAPER-NOTES, Precision);
+//! 3. the material update from (∇uⁿ, ∇Δu) with the Hughes–Winget increment (Eqs. 67–76),
+//!    then ∇uⁿ⁺¹ = ∇uⁿ + ∇Δu;
+//! 4. optional bond breaking; shape tensors of damaged particles recomputed;
+//! 5. forces: P = J σ F⁻ᵀ, the force state T = ω P K⁻¹ ξ (Eq. 5) and the force density of
+//!    Eq. (4), L_A = Σ_B [ω_A V_B P_A K_A⁻¹ + ω_B V_B P_B K_B⁻¹] ξ, plus viscosity and
+//!    stabilisation; a = (L + b)/ρ₀;
+//! 6. half kick v ← v + ½Δt a.
+//!
+//! Every pass is a gather over each particle's own bonds, in parallel over particles: no
+//! particle writes another's data and no floating-point sum depends on the thread count, so
+//! results are bitwise identical for 1 and N threads.
+
+use crate::loads::{Constraint, Load, RigidWall};
+use crate::{Body, Bonds, PdError, ShapeRule, ShapeTensors, gradient};
+use constitutive::{ConstitutiveModel, StepKinematics};
+use nalgebra::{Matrix3, SMatrix, SVector};
+use neighbors::{Dim, DimOps, Real};
+use rayon::prelude::*;
+
+/// Monaghan artificial viscosity between particle pairs (Eqs. 11–17 with PAPER-NOTES'
+/// readings: v_AB = v_B − v_A, c̄ the mean sound speed, regulariser ε = 0.1 δ̄).
+///
+/// For an approaching pair (v_AB · x_AB < 0), φ_AB = δ̄ v_AB·x_AB / (|x_AB|² + (ε δ̄)²) and
+/// Π_AB = (−α c̄ φ + β φ²) / ρ̄ (Eqs. 11–12). Eq. (18) is not dimensionally consistent as
+/// printed; we use the pairwise viscous pressure q_AB = ρ_A ρ_B Π_AB acting along the bond,
+/// with the force density on A
+///
+/// f_A = −Σ_B q_AB κ̄_AB ω̄_AB V_B x_AB,   κ̄ = ½ (D/m_A + D/m_B),  ω̄ = ½ (ω_A + ω_B),
+///
+/// where m = tr K, so that D/m is the isotropic part of K⁻¹ and the term is the SPH
+/// viscosity −Σ m_B Π ∇̃W through the equivalence of Sec. 3.3. The pair forces are equal and
+/// opposite (momentum is conserved exactly), vanish for separating pairs, and dissipate:
+/// their power q κ̄ ω̄ V_A V_B x_AB·v_AB is never positive.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Viscosity<T> {
+    /// α of Eq. (11) (the paper uses 1).
+    pub alpha: T,
+    /// β of Eq. (11) (the paper uses 1).
+    pub beta: T,
+    /// ε of the regulariser ε δ̄ in Eq. (12) (the paper uses 0.1).
+    pub epsilon: T,
+}
+
+impl<T: Real> Default for Viscosity<T> {
+    fn default() -> Self {
+        Self {
+            alpha: T::one(),
+            beta: T::one(),
+            epsilon: T::c(0.1),
+        }
+    }
+}
+
+/// Zero-energy-mode control (after Silling 2017): a force state proportional to the
+/// non-affine part of the deformation, z⟨ξ⟩ = Y⟨ξ⟩ − F ξ = (u_B − u_A) − ∇u_A ξ,
+///
+/// T_s⟨ξ⟩ = (G / m_A) ω(|ξ|) z⟨ξ⟩,   G = C · D · M,
+///
+/// with M the P-wave modulus and C the dimensionless coefficient. It derives from the energy
+/// W_s = (G / 2m) Σ ω |z|² V (the term through F vanishes because Σ ω z ⊗ ξ V = 0 by the
+/// definition of F), so it conserves energy, which the budget tracks; it is zero for any
+/// affine deformation, so homogeneous answers are untouched. C = 1 makes a non-affine mode
+/// about as stiff as an affine one; 0.01–0.1 is the usual range.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stabilization<T> {
+    /// The coefficient C.
+    pub coefficient: T,
+}
+
+/// Bond breaking criteria; a bond breaks for good when any criterion is met, at both ends in
+/// the same step (each end evaluates the same symmetric quantity).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Damage<T> {
+    /// Critical bond stretch s = |η|/|ξ| − 1.
+    pub critical_stretch: Option<T>,
+    /// Critical equivalent plastic strain at either end of the bond.
+    pub critical_plastic_strain: Option<T>,
+}
+
+/// What the solver simulates beyond the bare correspondence forces.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Options<T> {
+    /// Artificial viscosity, if any.
+    pub viscosity: Option<Viscosity<T>>,
+    /// Zero-energy-mode control, if any.
+    pub stabilization: Option<Stabilization<T>>,
+    /// Bond breaking, if any.
+    pub damage: Option<Damage<T>>,
+    /// The rule for ill-conditioned shape tensors.
+    pub shape_rule: ShapeRule<T>,
+}
+
+impl<T: Real> Options<T> {
+    /// Bare correspondence forces in `d` dimensions.
+    pub fn bare(d: usize) -> Self {
+        Self {
+            viscosity: None,
+            stabilization: None,
+            damage: None,
+            shape_rule: ShapeRule::new(d),
+        }
+    }
+}
+
+/// The energy budget, accumulated in f64 in a fixed order (deterministic).
+///
+/// Per unit of the body, in J: kinetic energy; the stress work done on the material (elastic
+/// energy stored plus plastic dissipation); plastic dissipation alone; the stabilisation
+/// energy (a state function); viscous dissipation; kinetic energy removed by rigid walls; work
+/// of the external loads; work of the velocity constraints' reactions. [`Energies::balance`]
+/// is conserved by the exact dynamics.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Energies {
+    /// Σ ½ ρ₀ V |v|².
+    pub kinetic: f64,
+    /// Σ V ∫ J σ : d dt (stored elastic energy + plastic dissipation).
+    pub internal_work: f64,
+    /// Σ V ∫ J σ : dεᵖ.
+    pub plastic_dissipation: f64,
+    /// Σ V W_s.
+    pub stabilization: f64,
+    /// Viscous dissipation.
+    pub viscous_dissipation: f64,
+    /// Kinetic energy removed at rigid walls.
+    pub wall_dissipation: f64,
+    /// Work of external loads.
+    pub external_work: f64,
+    /// Work of constraint reactions.
+    pub constraint_work: f64,
+}
+
+impl Energies {
+    /// kinetic + internal + stabilisation + viscous + wall − external − constraint: constant
+    /// in time for the exact dynamics.
+    pub fn balance(&self) -> f64 {
+        self.kinetic
+            + self.internal_work
+            + self.stabilization
+            + self.viscous_dissipation
+            + self.wall_dissipation
+            - self.external_work
+            - self.constraint_work
+    }
+
+    /// Stored elastic strain energy (internal work less plastic dissipation).
+    pub fn strain(&self) -> f64 {
+        self.internal_work - self.plastic_dissipation
+    }
+}
+
+/// A correspondence peridynamic body in motion.
+pub struct PdSolver<T: Real, const D: usize, M: ConstitutiveModel<T, D>>
+where
+    Dim<D>: DimOps<D>,
+{
+    body: Body<T, D>,
+    bonds: Bonds<T, D>,
+    /// Shape tensors of the real particles, then of the images.
+    shape: ShapeTensors<T, D>,
+    /// Number of real particles; per-particle arrays that bonds index into have the images
+    /// appended after them.
+    n: usize,
+    /// Horizons, images included.
+    horizon: Vec<T>,
+    model: M,
+    options: Options<T>,
+    constraints: Vec<Constraint<T, D>>,
+    /// Per particle and component: index of the constraint prescribing it, or u32::MAX.
+    constrained: Vec<[u32; D]>,
+    loads: Vec<Load<T, D>>,
+    walls: Vec<RigidWall<T, D>>,
+    time: f64,
+    steps: u64,
+    /// Displacements (images included).
+    u: Vec<SVector<T, D>>,
+    /// Velocities (images included).
+    v: Vec<SVector<T, D>>,
+    /// Accelerations.
+    a: Vec<SVector<T, D>>,
+    /// Displacement gradients ∇u = F − I (images included).
+    grad_u: Vec<SMatrix<T, D, D>>,
+    /// Material states.
+    states: Vec<M::State>,
+    /// P K⁻¹ per particle (zero when unsupported; images included).
+    pk: Vec<SMatrix<T, D, D>>,
+    /// Current density ρ₀ / J (images included).
+    rho: Vec<T>,
+    /// Longitudinal wave speed √(M/ρ₀) (images included).
+    sound_speed: Vec<T>,
+    /// External force density b (per unit reference volume) at the current time.
+    body_force: Vec<SVector<T, D>>,
+    /// Constraint reaction force density at the current time.
+    reaction: Vec<SVector<T, D>>,
+    // Scratch, reused every step.
+    du: Vec<SVector<T, D>>,
+    grad_du: Vec<SMatrix<T, D, D>>,
+    force: Vec<SVector<T, D>>,
+    step_work: Vec<(T, T)>,
+    step_force_energy: Vec<(T, T)>,
+    energies: Energies,
+}
+
+impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> PdSolver<T, D, M>
+where
+    Dim<D>: DimOps<D>,
+{
+    /// A body at rest, stress free, with its bonds.
+    pub fn new(
+        body: Body<T, D>,
+        bonds: Bonds<T, D>,
+        model: M,
+        options: Options<T>,
+    ) -> Result<Self, PdError> {
+        if bonds.list.len() != body.len() {
+            return Err(PdError::Input(neighbors::InputError::LengthMismatch {
+                what: "bond list",
+                expected: body.len(),
+                got: bonds.list.len(),
+            }));
+        }
+        if let Some(s) = options.stabilization
+            && !(s.coefficient.is_finite() && s.coefficient >= T::zero())
+        {
+            return Err(PdError::InvalidParameter {
+                name: "stabilization coefficient",
+                value: s.coefficient.to_f64(),
+                expected: "a finite value >= 0",
+            });
+        }
+        if let Some(v) = options.viscosity {
+            for (name, x) in [
+                ("viscosity alpha", v.alpha),
+                ("viscosity beta", v.beta),
+                ("viscosity epsilon", v.epsilon),
+            ] {
+                if !(x.is_finite() && x >= T::zero()) {
+                    return Err(PdError::InvalidParameter {
+                        name,
+                        value: x.to_f64(),
+                        expected: "a finite value >= 0",
+                    });
+                }
+            }
+        }
+        let mut shape = ShapeTensors::compute(&bonds, &options.shape_rule);
+        shape.extend_images(&bonds.images);
+        let n = body.len();
+        let ne = bonds.extended_len();
+        let modulus = model.elasticity().p_wave_modulus();
+        let mut sound_speed: Vec<T> = body.density.iter().map(|&r| (modulus / r).sqrt()).collect();
+        let mut rho = body.density.clone();
+        let mut horizon = body.horizon.clone();
+        for ext in [&mut sound_speed, &mut rho, &mut horizon] {
+            ext.resize(ne, T::zero());
+            bonds.images.sync_scalars(ext, n);
+        }
+        let state0 = model.initial_state();
+        Ok(Self {
+            rho,
+            sound_speed,
+            horizon,
+            n,
+            body,
+            bonds,
+            shape,
+            model,
+            options,
+            constraints: Vec::new(),
+            constrained: vec![[u32::MAX; D]; n],
+            loads: Vec::new(),
+            walls: Vec::new(),
+            time: 0.0,
+            steps: 0,
+            u: vec![SVector::zeros(); ne],
+            v: vec![SVector::zeros(); ne],
+            a: vec![SVector::zeros(); n],
+            grad_u: vec![SMatrix::zeros(); ne],
+            states: vec![state0; n],
+            pk: vec![SMatrix::zeros(); ne],
+            body_force: vec![SVector::zeros(); n],
+            reaction: vec![SVector::zeros(); n],
+            du: vec![SVector::zeros(); ne],
+            grad_du: vec![SMatrix::zeros(); n],
+            force: vec![SVector::zeros(); n],
+            step_work: vec![(T::zero(), T::zero()); n],
+            step_force_energy: vec![(T::zero(), T::zero()); n],
+            energies: Energies::default(),
+        })
+    }
+
+    /// Adds a velocity constraint. A component prescribed twice must be prescribed the same
+    /// way (e.g. a roller and a fixed set overlapping on an edge); otherwise the sets conflict.
+    pub fn add_constraint(&mut self, c: Constraint<T, D>) -> Result<(), PdError> {
+        c.time.validate()?;
+        let id = self.constraints.len() as u32;
+        for &p in &c.particles {
+            let slot =
+                self.constrained
+                    .get_mut(p as usize)
+                    .ok_or_else(|| PdError::BadBoundary {
+                        what: format!(
+                            "constraint names particle {p}, but the body has {} particles",
+                            self.body.len()
+                        ),
+                    })?;
+            for k in 0..D {
+                if !c.components[k] {
+                    continue;
+                }
+                if slot[k] != u32::MAX {
+                    let other = &self.constraints[slot[k] as usize];
+                    let same = other.velocity[k] == c.velocity[k] && other.time == c.time;
+                    if !same {
+                        return Err(PdError::BadBoundary {
+                            what: format!(
+                                "particle {p}: component {k} is prescribed by two constraint sets with different velocities (conflicting boundary sets)"
+                            ),
+                        });
+                    }
+                } else {
+                    slot[k] = id;
+                }
+            }
+        }
+        self.constraints.push(c);
+        Ok(())
+    }
+
+    /// Adds an external load.
+    pub fn add_load(&mut self, load: Load<T, D>) -> Result<(), PdError> {
+        match &load {
+            Load::Traction {
+                particles,
+                force,
+                time,
+                ..
+            } => {
+                time.validate()?;
+                if particles.len() != force.len() {
+                    return Err(PdError::BadBoundary {
+                        what: format!(
+                            "traction: {} particles but {} forces",
+                            particles.len(),
+                            force.len()
+                        ),
+                    });
+                }
+                if let Some(&p) = particles.iter().find(|&&p| p as usize >= self.body.len()) {
+                    return Err(PdError::BadBoundary {
+                        what: format!(
+                            "traction names particle {p}, but the body has {} particles",
+                            self.body.len()
+                        ),
+                    });
+                }
+            }
+            Load::BodyForce { time, .. } => time.validate()?,
+        }
+        self.loads.push(load);
+        self.update_body_force();
+        Ok(())
+    }
+
+    /// The forces (N) on `particles` that make the uniform stress `sigma` an equilibrium near a
+    /// free surface: −V_A L_A[σ], L the force density of Eq. (4) for P K⁻¹ = σ K⁻¹ in the
+    /// reference configuration (images reflected).
+    ///
+    /// A traction t on a face of a nonlocal body does not act on the outermost particles alone:
+    /// a uniform stress produces force densities on every particle within a horizon of the
+    /// face (the surface effect), and a traction applied to the outer layer only leaves those
+    /// unbalanced. With σ chosen so that σ n = t on the face (σ = −p n ⊗ n for a pressure p)
+    /// and `particles` the particles within a horizon of that face, these forces are the
+    /// consistent distribution of the traction.
+    pub fn consistent_traction(
+        &self,
+        sigma: &SMatrix<T, D, D>,
+        particles: &[u32],
+    ) -> Vec<SVector<T, D>> {
+        let n = self.n;
+        let mut pk: Vec<SMatrix<T, D, D>> = (0..n).map(|a| sigma * self.shape.k_inv[a]).collect();
+        pk.resize(self.bonds.extended_len(), SMatrix::zeros());
+        self.bonds.images.sync_tensors(&mut pk, n);
+        let offsets = self.bonds.list.offsets();
+        let indices = self.bonds.list.indices();
+        particles
+            .iter()
+            .map(|&a| {
+                let a = a as usize;
+                let mut l = SVector::<T, D>::zeros();
+                for e in offsets[a]..offsets[a + 1] {
+                    if self.bonds.alive[e] {
+                        let b = indices[e] as usize;
+                        l += (pk[a] * self.bonds.w_own[e] + pk[b] * self.bonds.w_other[e])
+                            * self.bonds.xi[e];
+                    }
+                }
+                -l * self.body.volume[a]
+            })
+            .collect()
+    }
+
+    /// Adds a rigid wall.
+    pub fn add_wall(&mut self, wall: RigidWall<T, D>) {
+        self.walls.push(wall);
+    }
+
+    /// Puts every supported particle in the (3D) Cauchy stress `sigma` (e.g. a patch test's
+    /// pre-stress), recomputing the forces.
+    pub fn set_prestress(&mut self, sigma: &Matrix3<T>) {
+        for s in &mut self.states {
+            *s = self.model.prestressed(sigma);
+        }
+        self.refresh_forces();
+    }
+
+    /// Sets all velocities (e.g. an impact).
+    pub fn set_velocity(&mut self, f: impl Fn(usize, &SVector<T, D>) -> SVector<T, D>) {
+        for (a, v) in self.v[..self.n].iter_mut().enumerate() {
+            *v = f(a, &self.body.reference[a]);
+        }
+        self.bonds.images.sync_vectors(&mut self.v, self.n);
+        self.energies.kinetic = self.kinetic_energy();
+    }
+
+    // --- accessors -------------------------------------------------------------------------
+
+    /// The body.
+    pub fn body(&self) -> &Body<T, D> {
+        &self.body
+    }
+    /// The bonds.
+    pub fn bonds(&self) -> &Bonds<T, D> {
+        &self.bonds
+    }
+    /// The shape tensors.
+    pub fn shape(&self) -> &ShapeTensors<T, D> {
+        &self.shape
+    }
+    /// The material model.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+    /// The options.
+    pub fn options(&self) -> &Options<T> {
+        &self.options
+    }
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// Displacements.
+    pub fn displacement(&self) -> &[SVector<T, D>] {
+        &self.u[..self.n]
+    }
+    /// Velocities.
+    pub fn velocity(&self) -> &[SVector<T, D>] {
+        &self.v[..self.n]
+    }
+    /// Accelerations.
+    pub fn acceleration(&self) -> &[SVector<T, D>] {
+        &self.a
+    }
+    /// Displacement gradients ∇u = F − I.
+    pub fn displacement_gradient(&self) -> &[SMatrix<T, D, D>] {
+        &self.grad_u[..self.n]
+    }
+    /// Material states.
+    pub fn states(&self) -> &[M::State] {
+        &self.states
+    }
+    /// The 3D Cauchy stress of particle `a`.
+    pub fn stress(&self, a: usize) -> Matrix3<T> {
+        self.model.stress3(&self.states[a])
+    }
+    /// The energy budget.
+    pub fn energies(&self) -> &Energies {
+        &self.energies
+    }
+    /// Current positions X + u.
+    pub fn positions(&self) -> Vec<SVector<T, D>> {
+        self.body
+            .reference
+            .iter()
+            .zip(&self.u[..self.n])
+            .map(|(x, u)| x + u)
+            .collect()
+    }
+    /// The internal force density L of the current configuration (without loads).
+    pub fn internal_force(&self) -> &[SVector<T, D>] {
+        &self.force
+    }
+
+    // --- time step ---------------------------------------------------------------------------
+
+    /// A conservative stable time step: 2/√λ with λ a Gershgorin-type upper bound of the largest
+    /// eigenvalue of ρ₀⁻¹ times the linearised elastic stiffness (bonds in the reference
+    /// configuration, the elastic constants of the material, plus the stabilisation
+    /// stiffness), times a safety factor of 0.9. See [`crate::stiffness_bound`].
+    pub fn stable_time_step(&self) -> T {
+        let bound = crate::stiffness_bound(
+            &self.body,
+            &self.bonds,
+            &self.shape,
+            self.model.elasticity(),
+            self.options.stabilization,
+        );
+        let lam = bound
+            .iter()
+            .zip(&self.body.density)
+            .map(|(&k, &r)| (k / r).to_f64())
+            .fold(0.0_f64, f64::max);
+        if lam > 0.0 {
+            T::c(0.9 * 2.0 / lam.sqrt())
+        } else {
+            T::MAX
+        }
+    }
+
+    /// Checks a time step against [`PdSolver::stable_time_step`].
+    pub fn check_time_step(&self, dt: T) -> Result<(), PdError> {
+        if !(dt.is_finite() && dt > T::zero()) {
+            return Err(PdError::InvalidParameter {
+                name: "time step",
+                value: dt.to_f64(),
+                expected: "a finite value > 0 (s)",
+            });
+        }
+        let stable = self.stable_time_step();
+        if dt > stable {
+            return Err(PdError::UnstableTimeStep {
+                dt: dt.to_f64(),
+                stable: stable.to_f64(),
+                how: "conservative stiffness bound",
+            });
+        }
+        Ok(())
+    }
+
+    // --- stepping ----------------------------------------------------------------------------
+
+    /// One explicit velocity-Verlet step of `dt` (the caller checks it against the stable step
+    /// once with [`PdSolver::check_time_step`]).
+    pub fn step(&mut self, dt: T) -> Result<(), PdError> {
+        let half = T::c(0.5) * dt;
+        let t_half = self.time + 0.5 * dt.to_f64();
+        let t_new = self.time + dt.to_f64();
+
+        // 1. Half kick and drift.
+        self.kick(half, t_half);
+        let n = self.n;
+        self.du[..n]
+            .par_iter_mut()
+            .zip(self.v[..n].par_iter())
+            .for_each(|(d, v)| *d = v * dt);
+        self.u[..n]
+            .par_iter_mut()
+            .zip(self.du[..n].par_iter())
+            .for_each(|(u, d)| *u += d);
+        if !self.walls.is_empty() {
+            self.apply_walls();
+        }
+        self.bonds.images.sync_vectors(&mut self.du, n);
+        self.bonds.images.sync_vectors(&mut self.u, n);
+
+        // 2–3. Kinematics and material update.
+        gradient(&self.bonds, &self.shape, &self.du, &mut self.grad_du);
+        self.material_update()?;
+
+        // 4. Bond breaking.
+        if self.options.damage.is_some() {
+            self.break_bonds();
+        }
+
+        // 5. Forces at tⁿ⁺¹.
+        let old_terms = self.external_power_terms();
+        self.time = t_new;
+        self.update_body_force();
+        self.compute_pk();
+        self.force_pass();
+        self.accelerate();
+
+        // 6. Half kick.
+        self.kick(half, t_new);
+
+        self.steps += 1;
+        self.account_energy(dt, old_terms);
+        Ok(())
+    }
+
+    /// v ← v + h a, then the constraints at time t.
+    fn kick(&mut self, h: T, t: f64) {
+        let (constrained, constraints) = (&self.constrained, &self.constraints);
+        let n = self.n;
+        self.v[..n]
+            .par_iter_mut()
+            .zip(self.a.par_iter())
+            .zip(constrained.par_iter())
+            .for_each(|((v, a), c)| {
+                *v += a * h;
+                for k in 0..D {
+                    if c[k] != u32::MAX {
+                        let con = &constraints[c[k] as usize];
+                        v[k] = con.velocity[k] * T::c(con.time.at(t));
+                    }
+                }
+            });
+        self.bonds.images.sync_vectors(&mut self.v, n);
+    }
+
+    fn apply_walls(&mut self) {
+        let mut removed = 0.0;
+        for w in &self.walls {
+            for a in 0..self.n {
+                let x = self.body.reference[a] + self.u[a];
+                let gap = (x - w.point).dot(&w.normal);
+                if gap < T::zero() {
+                    self.u[a] -= w.normal * gap;
+                    self.du[a] -= w.normal * gap;
+                    let vn = self.v[a].dot(&w.normal);
+                    if vn < T::zero() {
+                        let m = (self.body.density[a] * self.body.volume[a]).to_f64();
+                        removed += 0.5 * m * vn.to_f64() * vn.to_f64();
+                        self.v[a] -= w.normal * vn;
+                    }
+                }
+            }
+        }
+        self.energies.wall_dissipation += removed;
+    }
+
+    fn material_update(&mut self) -> Result<(), PdError> {
+        let model = &self.model;
+        let supported = &self.shape.supported;
+        let step = self.steps;
+        let n = self.n;
+        let result: Result<(), PdError> = self
+            .states
+            .par_iter_mut()
+            .zip(self.grad_u[..n].par_iter_mut())
+            .zip(self.grad_du[..n].par_iter())
+            .zip(self.step_work.par_iter_mut())
+            .enumerate()
+            .try_for_each(|(a, (((state, h), g), work))| {
+                if !supported[a] {
+                    *work = (T::zero(), T::zero());
+                    return Ok(());
+                }
+                let up = model
+                    .update(state, &StepKinematics::new(*h, *g))
+                    .map_err(|source| PdError::Material {
+                        particle: a,
+                        step,
+                        source,
+                    })?;
+                *state = up.state;
+                *h += g;
+                *work = (up.work, up.plastic_dissipation);
+                Ok(())
+            });
+        self.bonds.images.sync_tensors(&mut self.grad_u, n);
+        result
+    }
+
+    fn break_bonds(&mut self) {
+        let Some(dmg) = self.options.damage else {
+            return;
+        };
+        let n = self.n;
+        let offsets = self.bonds.list.offsets().to_vec();
+        let indices = self.bonds.list.indices();
+        let mut eps: Vec<T> = self
+            .states
+            .iter()
+            .map(|s| self.model.plastic_strain(s))
+            .collect();
+        eps.resize(self.bonds.extended_len(), T::zero());
+        self.bonds.images.sync_scalars(&mut eps, n);
+        let (u, xi) = (&self.u, &self.bonds.xi);
+        let broken: Vec<Vec<usize>> = (0..n)
+            .into_par_iter()
+            .map(|a| {
+                let mut out = Vec::new();
+                for e in offsets[a]..offsets[a + 1] {
+                    if !self.bonds.alive[e] {
+                        continue;
+                    }
+                    let b = indices[e] as usize;
+                    let mut brk = false;
+                    if let Some(sc) = dmg.critical_stretch {
+                        let eta = xi[e] + (u[b] - u[a]);
+                        brk |= eta.norm() / xi[e].norm() - T::one() > sc;
+                    }
+                    if let Some(ep) = dmg.critical_plastic_strain {
+                        brk |= eps[a].max(eps[b]) > ep;
+                    }
+                    if brk {
+                        out.push(e);
+                    }
+                }
+                out
+            })
+            .collect();
+        let mut touched = Vec::new();
+        for (a, list) in broken.iter().enumerate() {
+            if !list.is_empty() {
+                touched.push(a as u32);
+            }
+            for &e in list {
+                self.bonds.alive[e] = false;
+            }
+        }
+        if touched.is_empty() {
+            return;
+        }
+        self.shape
+            .recompute(&self.bonds, &self.options.shape_rule, &touched);
+        self.shape.extend_images(&self.bonds.images);
+        // The deformation gradient of a damaged particle is recomputed from the displacements
+        // over its remaining bonds (accumulated increments would keep the old K).
+        let mut fresh = vec![SMatrix::zeros(); n];
+        gradient(&self.bonds, &self.shape, &self.u, &mut fresh);
+        for &a in &touched {
+            self.grad_u[a as usize] = fresh[a as usize];
+        }
+        self.bonds.images.sync_tensors(&mut self.grad_u, n);
+    }
+
+    fn compute_pk(&mut self) {
+        let model = &self.model;
+        let shape = &self.shape;
+        let density = &self.body.density;
+        let n = self.n;
+        self.pk[..n]
+            .par_iter_mut()
+            .zip(self.rho[..n].par_iter_mut())
+            .zip(self.states.par_iter())
+            .zip(self.grad_u[..n].par_iter())
+            .enumerate()
+            .for_each(|(a, (((pk, rho), state), h))| {
+                if !shape.supported[a] {
+                    *pk = SMatrix::zeros();
+                    *rho = density[a];
+                    return;
+                }
+                let f = SMatrix::<T, D, D>::identity() + h;
+                let j = Dim::<D>::det(&f);
+                let sigma = model.stress(state);
+                // P = J σ F⁻ᵀ (Eq. 37); a particle whose F cannot be inverted carries none.
+                *pk = match Dim::<D>::inverse(&f) {
+                    Some(f_inv) => sigma * f_inv.transpose() * j * shape.k_inv[a],
+                    None => SMatrix::zeros(),
+                };
+                *rho = density[a] / j;
+            });
+        self.bonds.images.sync_tensors(&mut self.pk, n);
+        self.bonds.images.sync_scalars(&mut self.rho, n);
+    }
+
+    /// Recomputes P K⁻¹ and the forces of the current configuration (after a change of state
+    /// that did not go through a step).
+    pub fn refresh_forces(&mut self) {
+        self.compute_pk();
+        self.force_pass();
+        self.accelerate();
+    }
+
+    fn force_pass(&mut self) {
+        let ctx = ForceContext {
+            bonds: &self.bonds,
+            shape: &self.shape,
+            horizon: &self.horizon,
+            sound_speed: &self.sound_speed,
+            viscosity: self.options.viscosity,
+            g_stab: self.stabilization_modulus(),
+        };
+        let fields = Fields {
+            u: &self.u,
+            v: &self.v,
+            pk: &self.pk,
+            grad_u: &self.grad_u,
+            rho: &self.rho,
+        };
+        ctx.run(&fields, &mut self.force, &mut self.step_force_energy);
+    }
+
+    /// G = C · D · M of the stabilisation, or zero without it.
+    pub(crate) fn stabilization_modulus(&self) -> T {
+        self.options
+            .stabilization
+            .map(|s| s.coefficient * T::count(D) * self.model.elasticity().p_wave_modulus())
+            .unwrap_or(T::zero())
+    }
+
+    /// a = (L + b)/ρ₀ on free components; reactions on constrained ones.
+    fn accelerate(&mut self) {
+        let density = &self.body.density;
+        let constrained = &self.constrained;
+        self.a
+            .par_iter_mut()
+            .zip(self.reaction.par_iter_mut())
+            .zip(self.force.par_iter())
+            .zip(self.body_force.par_iter())
+            .enumerate()
+            .for_each(|(i, (((a, r), f), b))| {
+                let total = f + b;
+                *a = total / density[i];
+                *r = SVector::zeros();
+                for k in 0..D {
+                    if constrained[i][k] != u32::MAX {
+                        // The constraint holds the velocity: its reaction balances the rest.
+                        r[k] = -total[k];
+                        a[k] = T::zero();
+                    }
+                }
+            });
+    }
+
+    fn update_body_force(&mut self) {
+        for b in &mut self.body_force {
+            *b = SVector::zeros();
+        }
+        for load in &self.loads {
+            match load {
+                Load::Traction {
+                    particles,
+                    force,
+                    amplitude,
+                    time,
+                } => {
+                    let s = *amplitude * T::c(time.at(self.time));
+                    for (&p, f) in particles.iter().zip(force) {
+                        let p = p as usize;
+                        self.body_force[p] += f * (s / self.body.volume[p]);
+                    }
+                }
+                Load::BodyForce { acceleration, time } => {
+                    let s = T::c(time.at(self.time));
+                    for (b, &r) in self.body_force.iter_mut().zip(&self.body.density) {
+                        *b += acceleration * (s * r);
+                    }
+                }
+            }
+        }
+    }
+
+    /// (external force, reaction) densities at the start of a step, for the trapezoidal work.
+    fn external_power_terms(&self) -> (Vec<SVector<T, D>>, Vec<SVector<T, D>>) {
+        (self.body_force.clone(), self.reaction.clone())
+    }
+
+    fn account_energy(&mut self, dt: T, (b_old, r_old): (Vec<SVector<T, D>>, Vec<SVector<T, D>>)) {
+        let vol = &self.body.volume;
+        let mut e = self.energies;
+        let mut ext = 0.0;
+        let mut con = 0.0;
+        let mut work = 0.0;
+        let mut plastic = 0.0;
+        let mut visc = 0.0;
+        let mut stab = 0.0;
+        for a in 0..vol.len() {
+            let va = vol[a].to_f64();
+            let du = self.du[a];
+            ext += va * 0.5 * (b_old[a] + self.body_force[a]).dot(&du).to_f64();
+            con += va * 0.5 * (r_old[a] + self.reaction[a]).dot(&du).to_f64();
+            work += va * self.step_work[a].0.to_f64();
+            plastic += va * self.step_work[a].1.to_f64();
+            visc += va * self.step_force_energy[a].0.to_f64();
+            stab += va * self.step_force_energy[a].1.to_f64();
+        }
+        e.external_work += ext;
+        e.constraint_work += con;
+        e.internal_work += work;
+        e.plastic_dissipation += plastic;
+        e.viscous_dissipation += visc * dt.to_f64();
+        e.stabilization = stab;
+        e.kinetic = self.kinetic_energy();
+        self.energies = e;
+    }
+
+    fn kinetic_energy(&self) -> f64 {
+        self.v[..self.n]
+            .iter()
+            .zip(&self.body.volume)
+            .zip(&self.body.density)
+            .map(|((v, &vol), &r)| 0.5 * (r * vol).to_f64() * v.norm_squared().to_f64())
+            .sum()
+    }
+
+    /// Total linear momentum Σ ρ₀ V v.
+    pub fn momentum(&self) -> SVector<f64, D> {
+        let mut p = SVector::<f64, D>::zeros();
+        for ((v, &vol), &r) in self.v[..self.n]
+            .iter()
+            .zip(&self.body.volume)
+            .zip(&self.body.density)
+        {
+            let m = (r * vol).to_f64();
+            for k in 0..D {
+                p[k] += m * v[k].to_f64();
+            }
+        }
+        p
+    }
+
+    /// Total internal force Σ V L (zero for exact momentum conservation).
+    pub fn total_internal_force(&self) -> SVector<f64, D> {
+        let mut p = SVector::<f64, D>::zeros();
+        for (f, &vol) in self.force.iter().zip(&self.body.volume) {
+            for k in 0..D {
+                p[k] += (f[k] * vol).to_f64();
+            }
+        }
+        p
+    }
+
+    /// The non-affine norm Σ_A Σ_B ω |η − F_A ξ|² V_B / Σ_A Σ_B ω |ξ|² V_B, a measure of
+    /// zero-energy (hourglass) modes.
+    pub fn non_affine_norm(&self) -> f64 {
+        let offsets = self.bonds.list.offsets();
+        let indices = self.bonds.list.indices();
+        let (mut num, mut den) = (0.0, 0.0);
+        for a in 0..self.body.len() {
+            for e in offsets[a]..offsets[a + 1] {
+                if !self.bonds.alive[e] {
+                    continue;
+                }
+                let b = indices[e] as usize;
+                let xi = self.bonds.xi[e];
+                let z = (self.u[b] - self.u[a]) - self.grad_u[a] * xi;
+                let w = self.bonds.w_own[e].to_f64();
+                num += w * z.norm_squared().to_f64();
+                den += w * xi.norm_squared().to_f64();
+            }
+        }
+        num / den
+    }
+}
+
+/// The fixed data a force pass reads.
+pub(crate) struct ForceContext<'a, T: Real, const D: usize> {
+    pub bonds: &'a Bonds<T, D>,
+    pub shape: &'a ShapeTensors<T, D>,
+    pub horizon: &'a [T],
+    pub sound_speed: &'a [T],
+    pub viscosity: Option<Viscosity<T>>,
+    pub g_stab: T,
+}
+
+/// The per-particle fields a force pass reads.
+pub(crate) struct Fields<'a, T: Real, const D: usize> {
+    pub u: &'a [SVector<T, D>],
+    pub v: &'a [SVector<T, D>],
+    pub pk: &'a [SMatrix<T, D, D>],
+    pub grad_u: &'a [SMatrix<T, D, D>],
+    pub rho: &'a [T],
+}
+
+impl<T: Real, const D: usize> ForceContext<'_, T, D> {
+    /// The force density of every particle into `force`, and (viscous power, stabilisation
+    /// energy) densities into `energy`.
+    pub fn run(
+        &self,
+        fields: &Fields<'_, T, D>,
+        force: &mut [SVector<T, D>],
+        energy: &mut [(T, T)],
+    ) {
+        match (self.viscosity.is_some(), self.g_stab > T::zero()) {
+            (false, false) => self.run_with::<false, false>(fields, force, energy),
+            (true, false) => self.run_with::<true, false>(fields, force, energy),
+            (false, true) => self.run_with::<false, true>(fields, force, energy),
+            (true, true) => self.run_with::<true, true>(fields, force, energy),
+        }
+    }
+
+    /// `VISC` and `STAB` select the optional terms at compile time, so the bond loop carries no
+    /// branch for an effect that is off.
+    fn run_with<const VISC: bool, const STAB: bool>(
+        &self,
+        fields: &Fields<'_, T, D>,
+        force: &mut [SVector<T, D>],
+        energy: &mut [(T, T)],
+    ) {
+        let (bonds, shape, horizon, c) = (self.bonds, self.shape, self.horizon, self.sound_speed);
+        let Fields {
+            u,
+            v,
+            pk,
+            grad_u,
+            rho,
+        } = *fields;
+        let visc = self.viscosity.unwrap_or_default();
+        let g_stab = self.g_stab;
+        let d = T::count(D);
+        let half = T::c(0.5);
+        let offsets = bonds.list.offsets();
+        let indices = bonds.list.indices();
+        force
+            .par_iter_mut()
+            .zip(energy.par_iter_mut())
+            .enumerate()
+            .for_each(|(a, (force, energy))| {
+                let mut f = SVector::<T, D>::zeros();
+                let mut visc_power = T::zero();
+                let mut stab_energy = T::zero();
+                let (pk_a, u_a, v_a) = (pk[a], u[a], v[a]);
+                let inv_m = |x: T| {
+                    if x > T::zero() {
+                        T::one() / x
+                    } else {
+                        T::zero()
+                    }
+                };
+                let inv_m_a = inv_m(shape.trace[a]);
+                for e in offsets[a]..offsets[a + 1] {
+                    if !bonds.alive[e] {
+                        continue;
+                    }
+                    let b = indices[e] as usize;
+                    let xi = bonds.xi[e];
+                    let (wa, wb) = (bonds.w_own[e], bonds.w_other[e]);
+                    // Eq. (4) with Eq. (5): T_A⟨ξ⟩ V_B − T_B⟨−ξ⟩ V_B.
+                    f += (pk_a * wa + pk[b] * wb) * xi;
+                    if VISC || STAB {
+                        let du = u[b] - u_a;
+                        if STAB && (shape.supported[a] || shape.supported[b]) {
+                            let inv_m_b = inv_m(shape.trace[b]);
+                            let z_a = du - grad_u[a] * xi;
+                            let z_b = du - grad_u[b] * xi;
+                            f += (z_a * (wa * inv_m_a) + z_b * (wb * inv_m_b)) * g_stab;
+                            stab_energy += half * g_stab * wa * inv_m_a * z_a.norm_squared();
+                        }
+                        if VISC {
+                            let eta = xi + du;
+                            let v_ab = v[b] - v_a;
+                            let vx = v_ab.dot(&eta);
+                            if vx < T::zero() {
+                                let delta = half * (horizon[a] + horizon[b]);
+                                let reg = visc.epsilon * delta;
+                                let phi = delta * vx / (eta.norm_squared() + reg * reg);
+                                let c_bar = half * (c[a] + c[b]);
+                                let rho_bar = half * (rho[a] + rho[b]);
+                                let pi =
+                                    (-visc.alpha * c_bar * phi + visc.beta * phi * phi) / rho_bar;
+                                let q = rho[a] * rho[b] * pi;
+                                let inv_m_b = if shape.trace[b] > T::zero() {
+                                    T::one() / shape.trace[b]
+                                } else {
+                                    inv_m_a
+                                };
+                                let kappa = half * d * (inv_m_a + inv_m_b);
+                                let w = half * (wa + wb);
+                                f -= eta * (q * kappa * w);
+                                // Power dissipated per unit volume of A (half of the pair's).
+                                visc_power -= half * q * kappa * w * vx;
+                            }
+                        }
+                    }
+                }
+                *force = f;
+                *energy = (visc_power, stab_energy);
+            });
+    }
+}
+
+mod adr;
+mod quasistatic;
+pub use adr::{Adr, AdrReport};
+pub use quasistatic::{QuasiStatic, QuasiStaticReport, StableStep};

@@ -1,0 +1,82 @@
+//! A Gershgorin-type bound of the linearised stiffness, per particle: the stable explicit
+//! time step and the fictitious density of adaptive dynamic relaxation both come from it.
+
+use crate::solver::Stabilization;
+use crate::{Body, Bonds, ShapeTensors};
+use constitutive::Elasticity;
+use neighbors::{Dim, DimOps, Real};
+
+/// For each particle A, an upper bound of Σ_C ‖∂L_A/∂u_C‖, the row sum of the linearised
+/// stiffness (force density per displacement, Pa/m²) of the correspondence force in the
+/// reference configuration, with the stabilisation stiffness if any.
+///
+/// Linearised, ∇u_A = Σ_C ω_A V_C (u_C − u_A) ⊗ ξ K_A⁻¹, so the coefficients of all the u's in
+/// ∇u_A sum (in norm) to at most 2 g_A ‖K_A⁻¹‖ with g_A = Σ ω_A V |ξ|; σ = Dᵉ : ∇u with
+/// ‖Dᵉ‖ = max(3K, 2μ); and L_A = Σ_B (ω_A V_B σ_A K_A⁻¹ + ω_B V_B σ_B K_B⁻¹) ξ. Hence
+///
+/// bound_A = 2 ‖Dᵉ‖ Σ_B |ξ| (ω_A V_B g_A ‖K_A⁻¹‖² + ω_B V_B g_B ‖K_B⁻¹‖²)
+///
+/// (Frobenius norms, which bound the spectral ones), plus, for the stabilisation force
+/// G Σ_B [ω_A V_B / m_A (Δu − ∇u_A ξ) + ω_B V_B / m_B (Δu − ∇u_B ξ)],
+/// G Σ_B [ω_A V_B / m_A (2 + 2 |ξ| g_A ‖K_A⁻¹‖) + (same for B)].
+///
+/// The largest eigenvalue of ρ⁻¹ K is at most max_A bound_A / ρ_A, so Δt = 2 / √that is
+/// stable for the linearised problem. The bound is conservative: the Krylov–Schur estimate of
+/// [`crate::largest_eigenvalue`] shows by how much.
+pub fn stiffness_bound<T: Real, const D: usize>(
+    body: &Body<T, D>,
+    bonds: &Bonds<T, D>,
+    shape: &ShapeTensors<T, D>,
+    elasticity: &Elasticity<T>,
+    stabilization: Option<Stabilization<T>>,
+) -> Vec<T>
+where
+    Dim<D>: DimOps<D>,
+{
+    let n = body.len();
+    let offsets = bonds.list.offsets();
+    let indices = bonds.list.indices();
+    let d_norm = (T::c(3.0) * elasticity.bulk()).max(T::c(2.0) * elasticity.shear());
+    // Shape-tensor norms and g, images included (a reflection changes neither).
+    let kappa: Vec<T> = shape.k_inv.iter().map(|k| k.norm()).collect();
+    let mut g: Vec<T> = (0..n)
+        .map(|a| {
+            (offsets[a]..offsets[a + 1])
+                .filter(|&e| bonds.alive[e])
+                .fold(T::zero(), |s, e| s + bonds.w_own[e] * bonds.xi[e].norm())
+        })
+        .collect();
+    g.resize(bonds.extended_len(), T::zero());
+    bonds.images.sync_scalars(&mut g, n);
+    let g_stab = stabilization
+        .map(|s| s.coefficient * T::count(D) * elasticity.p_wave_modulus())
+        .unwrap_or(T::zero());
+    let two = T::c(2.0);
+    (0..n)
+        .map(|a| {
+            let mut sum = T::zero();
+            let mut stab = T::zero();
+            for e in offsets[a]..offsets[a + 1] {
+                if !bonds.alive[e] {
+                    continue;
+                }
+                let b = indices[e] as usize;
+                let r = bonds.xi[e].norm();
+                let (wa, wb) = (bonds.w_own[e], bonds.w_other[e]);
+                sum += r * (wa * g[a] * kappa[a] * kappa[a] + wb * g[b] * kappa[b] * kappa[b]);
+                if g_stab > T::zero() {
+                    let inv = |x: T| {
+                        if x > T::zero() {
+                            T::one() / x
+                        } else {
+                            T::zero()
+                        }
+                    };
+                    stab += wa * inv(shape.trace[a]) * (two + two * r * g[a] * kappa[a])
+                        + wb * inv(shape.trace[b]) * (two + two * r * g[b] * kappa[b]);
+                }
+            }
+            two * d_norm * sum + g_stab * stab
+        })
+        .collect()
+}

@@ -1,0 +1,162 @@
+//! Conservation properties of the explicit solver: linear momentum to round-off, the energy
+//! budget over 10⁴ steps, bitwise equality for 1 and N threads, and the stable time step.
+
+use constitutive::{DruckerPrager, DruckerPragerParameters, LinearElastic};
+use nalgebra::{SVector, Vector3};
+use neighbors::{CellList, Real, lattice};
+use pd_core::{Body, Bonds, Conical, Options, PdSolver, Stabilization, Viscosity};
+
+fn block<T: Real>(n: usize, dx: f64) -> Body<T, 3> {
+    let x = lattice::cell_centred::<T, 3>([n, n, n], dx, [0.0; 3]);
+    let m = x.len();
+    Body::new(
+        x,
+        vec![T::c(dx * dx * dx); m],
+        vec![T::c(1800.0); m],
+        vec![T::c(3.015 * dx); m],
+    )
+    .unwrap()
+}
+
+fn swirl<T: Real>(a: usize, x: &SVector<T, 3>) -> SVector<T, 3> {
+    // A smooth, non-uniform velocity field with non-zero net momentum.
+    let s = T::c(0.37 * a as f64).sin();
+    Vector3::new(
+        T::c(0.3) + s * x[1] * T::c(10.0),
+        -x[0] * T::c(5.0),
+        s * T::c(0.2),
+    )
+}
+
+#[test]
+fn linear_momentum_is_conserved_to_round_off() {
+    let body = block::<f64>(8, 0.05);
+    let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+    let model = LinearElastic::new(1e8, 0.3).unwrap();
+    let options = Options {
+        viscosity: Some(Viscosity::default()),
+        stabilization: Some(Stabilization { coefficient: 0.1 }),
+        ..Options::bare(3)
+    };
+    let mut s = PdSolver::new(body, bonds, model, options).unwrap();
+    s.set_velocity(swirl);
+    let p0 = s.momentum();
+    let dt = s.stable_time_step();
+    for _ in 0..200 {
+        s.step(dt).unwrap();
+    }
+    let p = s.momentum();
+    let scale = p0.norm();
+    let f = s.total_internal_force();
+    println!(
+        "momentum drift {:.1e} of {:.3e}; Σ V L = {:.1e}",
+        (p - p0).norm() / scale,
+        scale,
+        f.norm()
+    );
+    assert!(
+        (p - p0).norm() <= 1e-12 * scale,
+        "momentum drifted by {}",
+        (p - p0).norm()
+    );
+    let force_scale: f64 = s.internal_force().iter().map(|f| f.norm()).sum::<f64>() * 1.25e-4;
+    assert!(f.norm() <= 1e-12 * force_scale.max(1e-300));
+}
+
+/// An undamped elastic block set in motion: kinetic + strain (+ stabilisation) energy is
+/// conserved by the exact dynamics. Velocity Verlet conserves a shadow energy, so the balance
+/// oscillates at O(Δt²) without drift; over 10⁴ steps it must stay within 0.1 % of the
+/// initial kinetic energy.
+fn energy_balance(stab: bool) {
+    let body = block::<f64>(7, 0.05);
+    let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+    let model = LinearElastic::new(1e8, 0.3).unwrap();
+    let options = Options {
+        stabilization: stab.then_some(Stabilization { coefficient: 0.05 }),
+        ..Options::bare(3)
+    };
+    let mut s = PdSolver::new(body, bonds, model, options).unwrap();
+    s.set_velocity(swirl);
+    let e0 = s.energies().balance();
+    let k0 = s.energies().kinetic;
+    let dt = s.stable_time_step() * 0.5;
+    let mut worst: f64 = 0.0;
+    let mut strain_max: f64 = 0.0;
+    for _ in 0..10_000 {
+        s.step(dt).unwrap();
+        worst = worst.max((s.energies().balance() - e0).abs());
+        strain_max = strain_max.max(s.energies().strain());
+    }
+    println!(
+        "stabilisation {stab}: worst |balance − start| = {:.2e} of the initial kinetic energy; peak strain energy {:.2e} of it",
+        worst / k0,
+        strain_max / k0
+    );
+    assert!(strain_max > 0.1 * k0, "the block hardly deformed");
+    assert!(worst <= 1e-3 * k0);
+}
+
+#[test]
+fn energy_balances_over_ten_thousand_steps() {
+    energy_balance(false);
+    energy_balance(true);
+}
+
+#[test]
+fn results_are_identical_for_one_and_two_threads() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let body = block::<f64>(7, 0.05);
+            let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+            let model = DruckerPrager::new(DruckerPragerParameters::table1()).unwrap();
+            let options = Options {
+                viscosity: Some(Viscosity::default()),
+                stabilization: Some(Stabilization { coefficient: 0.05 }),
+                ..Options::bare(3)
+            };
+            let mut s = PdSolver::new(body, bonds, model, options).unwrap();
+            s.set_velocity(|a, x| swirl(a, x) * 20.0);
+            let dt = s.stable_time_step();
+            for _ in 0..100 {
+                s.step(dt).unwrap();
+            }
+            (
+                s.displacement().to_vec(),
+                s.velocity().to_vec(),
+                *s.energies(),
+            )
+        })
+    };
+    let (u1, v1, e1) = run(1);
+    let (u2, v2, e2) = run(2);
+    assert!(
+        u1 == u2 && v1 == v2,
+        "fields differ between 1 and 2 threads"
+    );
+    assert_eq!(e1, e2);
+}
+
+#[test]
+fn a_time_step_above_the_stable_one_is_an_error() {
+    let body = block::<f32>(5, 0.05);
+    let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+    let s = PdSolver::new(
+        body,
+        bonds,
+        LinearElastic::new(1e8, 0.3).unwrap(),
+        Options::bare(3),
+    )
+    .unwrap();
+    let dt = s.stable_time_step();
+    assert!(s.check_time_step(dt).is_ok());
+    let e = s.check_time_step(dt * 1.5).unwrap_err();
+    assert!(
+        e.to_string().contains("exceeds the stable time step"),
+        "{e}"
+    );
+    assert!(s.check_time_step(-1.0).is_err());
+}
