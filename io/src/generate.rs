@@ -279,6 +279,12 @@ pub fn generate<T: Real, const D: usize>(
         let cell = spacing.powi(d as i32);
         let lattice_volume = n as f64 * cell;
         let exact = shape.exact_volume(d);
+        if n > 0 && n < 64 {
+            f.warn(
+                format!("{p}.geometry"),
+                format!("body {name:?} has only {n} particles at spacing {spacing} m: too coarse for a converged answer"),
+            );
+        }
         if n == 0 {
             f.expected(
                 format!("{p}.geometry"),

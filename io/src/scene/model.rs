@@ -1271,6 +1271,16 @@ pub enum Quantity {
     EjectaHeight(EjectaHeight),
     /// Mean and spread of the radius of a gas front about a centre (m), two columns.
     FrontRadius(FrontRadius),
+    /// Total reaction force on a boundary set (N), D columns `reaction_force.<set>_x`, ….
+    ReactionForce(ReactionForce),
+}
+
+/// Reaction force of a boundary set.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ReactionForce {
+    /// Name of an entry of `[boundaries]`.
+    pub boundary: String,
 }
 
 impl Quantity {
@@ -1297,6 +1307,7 @@ impl Quantity {
             Quantity::TimeStep => "time_step",
             Quantity::EjectaHeight(_) => "ejecta_height",
             Quantity::FrontRadius(_) => "front_radius",
+            Quantity::ReactionForce(_) => "reaction_force",
         }
     }
 }

@@ -1479,6 +1479,15 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
                         "m",
                     );
                 }
+                Quantity::ReactionForce(rf) => {
+                    if scene.boundaries.get(&rf.boundary).is_none() {
+                        v.f.expected(
+                            format!("{p}.reaction_force.boundary"),
+                            format!("no boundary set {:?}", rf.boundary),
+                            format!("one of {}", names(&scene.boundaries)),
+                        );
+                    }
+                }
                 Quantity::FrontRadius(fr) => {
                     let q = format!("{p}.front_radius");
                     if scene.bodies.get(&fr.body).is_none() {
@@ -1501,6 +1510,11 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
                 Quantity::FrontRadius(_) => {
                     columns.push("front_radius".into());
                     columns.push("front_radius_spread".into());
+                }
+                Quantity::ReactionForce(rf) => {
+                    for k in ["x", "y", "z"].iter().take(d) {
+                        columns.push(format!("reaction_force.{}_{k}", rf.boundary));
+                    }
                 }
                 _ => columns.push(q.name().into()),
             }
