@@ -469,15 +469,16 @@ fn csv_diagnostic(
         }],
     );
     let at_scene = here.first().and_then(|d| d.location);
-    let (location, message) = match &e {
-        ParticleCsvError::Unreadable { .. } => (None, e.to_string()),
-        ParticleCsvError::At { line, column, .. } => (
-            Some(Location {
-                line: *line,
-                column: *column,
-            }),
-            e.to_string(),
-        ),
+    let (location, message) = match e {
+        ParticleCsvError::Unreadable { message, .. } => {
+            (None, format!("cannot read the particle file: {message}"))
+        }
+        ParticleCsvError::At {
+            line,
+            column,
+            message,
+            ..
+        } => (Some(Location { line, column }), message),
     };
     Diagnostic {
         severity: Severity::Error,

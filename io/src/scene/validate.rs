@@ -1479,14 +1479,12 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
                         "m",
                     );
                 }
-                Quantity::ReactionForce(rf) => {
-                    if scene.boundaries.get(&rf.boundary).is_none() {
-                        v.f.expected(
-                            format!("{p}.reaction_force.boundary"),
-                            format!("no boundary set {:?}", rf.boundary),
-                            format!("one of {}", names(&scene.boundaries)),
-                        );
-                    }
+                Quantity::ReactionForce(rf) if scene.boundaries.get(&rf.boundary).is_none() => {
+                    v.f.expected(
+                        format!("{p}.reaction_force.boundary"),
+                        format!("no boundary set {:?}", rf.boundary),
+                        format!("one of {}", names(&scene.boundaries)),
+                    );
                 }
                 Quantity::FrontRadius(fr) => {
                     let q = format!("{p}.front_radius");

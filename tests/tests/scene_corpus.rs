@@ -1,0 +1,169 @@
+//! Every scene in `scenes/` parses, validates and generates its particles in every sweep case;
+//! every broken scene in `tests/scenes/broken/` fails with the error its header names.
+//!
+//! A broken scene starts with comment lines
+//! `# expect-path: KEY.PATH`, `# expect-message: FRAGMENT` and optionally `# expect-line: N`;
+//! the test requires an error diagnostic with exactly that key path, a message containing the
+//! fragment and (if given) that line. Errors are looked for in loading (syntax, schema,
+//! phase-1 validation) and then in particle generation (phase 2) of every case.
+
+use pdsph_io::generate::generate;
+use pdsph_io::scene::{Case, Diagnostic, Precision, Scene, SceneError};
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn toml_files(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn particles(scene: &Scene, case: &Case) -> Result<(usize, Vec<Diagnostic>), SceneError> {
+    let s = &case.scene;
+    macro_rules! go {
+        ($t:ty, $d:literal) => {
+            generate::<$t, $d>(scene, case).map(|p| (p.len(), p.warnings))
+        };
+    }
+    match (s.precision, s.dimension) {
+        (Precision::F32, 1) => go!(f32, 1),
+        (Precision::F32, 2) => go!(f32, 2),
+        (Precision::F32, _) => go!(f32, 3),
+        (Precision::F64, 1) => go!(f64, 1),
+        (Precision::F64, 2) => go!(f64, 2),
+        (Precision::F64, _) => go!(f64, 3),
+    }
+}
+
+/// All errors of loading, then of generating each case.
+fn all_errors(path: &Path) -> Vec<Diagnostic> {
+    match Scene::load(path) {
+        Err(e) => match e {
+            SceneError::Invalid { diagnostics } => diagnostics,
+            other => panic!("{}: unexpected error kind: {other}", path.display()),
+        },
+        Ok(scene) => {
+            let mut out = Vec::new();
+            for c in &scene.cases {
+                if let Err(e) = particles(&scene, c) {
+                    out.extend(e.diagnostics().iter().cloned());
+                }
+            }
+            out
+        }
+    }
+}
+
+#[test]
+fn every_scene_parses_validates_and_generates() {
+    let files = toml_files(&root().join("scenes"));
+    assert!(files.len() >= 10, "scenes/ holds {} files", files.len());
+    for f in &files {
+        let scene = match Scene::load(f) {
+            Ok(s) => s,
+            Err(e) => panic!("{} does not load:\n{e}", f.display()),
+        };
+        assert!(!scene.cases.is_empty());
+        for c in &scene.cases {
+            match particles(&scene, c) {
+                Ok((n, _)) => assert!(n > 0),
+                Err(e) => panic!("{} case {:?}:\n{e}", f.display(), c.label),
+            }
+        }
+    }
+}
+
+#[test]
+fn the_paper_examples_are_expressed() {
+    // Spot checks that the scenes carry the paper's numbers (not a full restatement).
+    let s = Scene::load(root().join("scenes/soil-column.toml")).unwrap();
+    // 3 loads × 2 loadings × 2 methods × 2 precisions, plus the scene as written.
+    assert_eq!(s.cases.len(), 25);
+    assert!(s.case(Some("4kPa-ramp-krylov-f32")).is_some());
+    let s = Scene::load(root().join("scenes/buried-charge.toml")).unwrap();
+    let c = s.case(Some("dob8-paper")).unwrap();
+    let (n, _) = particles(&s, c).unwrap();
+    assert!((900_000..1_100_000).contains(&n), "{n} particles");
+    let s = Scene::load(root().join("scenes/soil-blast.toml")).unwrap();
+    let (n, _) = particles(&s, s.case(Some("paper")).unwrap()).unwrap();
+    assert!(
+        (300_000..360_000).contains(&n),
+        "{n} particles (paper: 327,709)"
+    );
+}
+
+struct Expect {
+    path: String,
+    message: String,
+    line: Option<usize>,
+}
+
+fn expectation(f: &Path) -> Expect {
+    let text = std::fs::read_to_string(f).unwrap();
+    let get = |k: &str| {
+        text.lines()
+            .find_map(|l| l.strip_prefix(&format!("# {k}:")))
+            .map(|s| s.trim().to_string())
+    };
+    Expect {
+        path: get("expect-path").unwrap_or_else(|| panic!("{}: no expect-path", f.display())),
+        message: get("expect-message")
+            .unwrap_or_else(|| panic!("{}: no expect-message", f.display())),
+        line: get("expect-line").map(|s| s.parse().unwrap()),
+    }
+}
+
+#[test]
+fn every_broken_scene_fails_with_its_expected_error() {
+    let files = toml_files(&root().join("tests/scenes/broken"));
+    assert!(files.len() >= 40, "{} broken scenes", files.len());
+    let mut failures = Vec::new();
+    for f in &files {
+        let e = expectation(f);
+        let errors = all_errors(f);
+        let hit = errors.iter().find(|d| {
+            d.is_error()
+                && d.path == e.path
+                && d.message.contains(&e.message)
+                && e.line
+                    .is_none_or(|l| d.location.is_some_and(|x| x.line == l))
+        });
+        if hit.is_none() {
+            let got: Vec<String> = errors.iter().map(|d| format!("    {d}")).collect();
+            failures.push(format!(
+                "{}: expected an error at {:?} (line {:?}) containing {:?}; got:\n{}",
+                f.display(),
+                e.path,
+                e.line,
+                e.message,
+                got.join("\n")
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "\n{}", failures.join("\n"));
+}
+
+#[test]
+fn a_good_scene_becomes_broken_by_each_edit() {
+    // The corpus is derived from one good scene: make sure that scene is good, so each broken
+    // file fails because of its own edit.
+    let base =
+        std::fs::read_to_string(root().join("tests/scenes/broken/poisson-half.toml")).unwrap();
+    let good = base.replace("poisson_ratio = 0.5", "poisson_ratio = 0.25");
+    let dir = std::env::temp_dir().join(format!("pdsph-corpus-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("good.toml");
+    std::fs::write(&p, good).unwrap();
+    let errors = all_errors(&p);
+    assert!(errors.iter().all(|d| !d.is_error()), "{errors:?}");
+}
