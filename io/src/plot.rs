@@ -147,8 +147,8 @@ pub fn render(plot: &LinePlot, size: (u32, u32)) -> Result<Vec<u8>, PlotError> {
             .y_desc(&plot.y_label)
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| tick(*v))
+            .x_label_formatter(&|v| tick(*v, x1 - x0))
+            .y_label_formatter(&|v| tick(*v, y1 - y0))
             .draw()
             .map_err(|e| draw(e.to_string()))?;
         for (k, s) in plot.series.iter().enumerate() {
@@ -185,8 +185,9 @@ pub fn render(plot: &LinePlot, size: (u32, u32)) -> Result<Vec<u8>, PlotError> {
     Ok(buf)
 }
 
-fn tick(v: f64) -> String {
-    if v == 0.0 {
+/// A tick label; values within round-off of zero (relative to the axis span) print as 0.
+fn tick(v: f64, span: f64) -> String {
+    if v.abs() <= 1e-9 * span.abs() {
         "0".into()
     } else if v.abs() >= 1e4 || v.abs() < 1e-2 {
         format!("{v:.2e}")
