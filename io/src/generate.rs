@@ -769,25 +769,25 @@ mod tests {
     fn sphere_volume_converges() {
         let r = 0.5;
         let exact = 4.0 / 3.0 * PI * r * r * r;
-        let mut errors = Vec::new();
-        for n_across in [5usize, 10, 20, 40, 80] {
-            let dx = 2.0 * r / n_across as f64;
-            let ball = Shape::Ball {
-                centre: [0.0; 3],
-                radius: r,
-            };
-            let pts = lattice_points(&ball, 3, dx, &[0.0; 3]);
-            let v = pts.len() as f64 * dx.powi(3);
-            let err = v / exact - 1.0;
-            println!(
-                "sphere R/Δ = {:>4}: N = {:>7}, N Δ³/V − 1 = {err:+.3e}",
-                n_across as f64 / 2.0,
-                pts.len()
-            );
-            assert!(err.abs() <= 1.5 * dx / r, "Δ = {dx}: {err}");
-            errors.push(err.abs());
+        for centre in [[0.0; 3], [0.0123, 0.0371, 0.0257]] {
+            let mut errors = Vec::new();
+            println!("centre {centre:?}");
+            for n_across in [5usize, 10, 20, 40, 80] {
+                let dx = 2.0 * r / n_across as f64;
+                let ball = Shape::Ball { centre, radius: r };
+                let pts = lattice_points(&ball, 3, dx, &[0.0; 3]);
+                let v = pts.len() as f64 * dx.powi(3);
+                let err = v / exact - 1.0;
+                println!(
+                    "sphere R/Δ = {:>4}: N = {:>7}, N Δ³/V − 1 = {err:+.3e}",
+                    n_across as f64 / 2.0,
+                    pts.len()
+                );
+                assert!(err.abs() <= 1.5 * dx / r, "Δ = {dx}: {err}");
+                errors.push(err.abs());
+            }
+            assert!(errors[errors.len() - 1] * 5.0 < errors[0], "{errors:?}");
         }
-        assert!(errors[errors.len() - 1] * 5.0 < errors[0], "{errors:?}");
     }
 
     #[test]
