@@ -590,6 +590,7 @@ pub fn validate(scene: &SceneFile, source: &SceneSource) -> Findings {
                     "a CSV file, relative to the scene file",
                 );
             }
+            // Without a reference volume the CSV's volumes are used as given.
             if let Some(rv) = pf.reference_volume {
                 v.positive(
                     &format!("{p}.geometry.particles.reference_volume"),
@@ -597,8 +598,6 @@ pub fn validate(scene: &SceneFile, source: &SceneSource) -> Findings {
                     "reference volume",
                     "m^D",
                 );
-            } else if b.volume == VolumeRule::Exact {
-                // Exact scaling needs a reference: a CSV's volumes are taken as given.
             }
         } else if let Some(s) = &shape
             && b.volume == VolumeRule::Exact
