@@ -206,18 +206,24 @@ impl<T: Real, const D: usize> Images<T, D> {
 /// Row A of [`Bonds::list`] holds every B with |ξ| ≤ max(δ_A, δ_B) (a symmetric list, so that
 /// variable horizons need no special case): B belongs to A's family when |ξ| ≤ δ_A, and A to
 /// B's when |ξ| ≤ δ_B; the influence functions are zero outside each family. Per bond entry
-/// (A, B) the reference bond ξ = X_B − X_A and the weights ω_A(|ξ|) V_B and ω_B(|ξ|) V_B are
-/// stored, so a step never evaluates an influence function.
+/// (A, B) the weight ω_A(|ξ|) V_B is stored (and ω_B(|ξ|) V_B when the horizons differ), so a
+/// step never evaluates an influence function. The reference bond ξ = X_B − X_A is recomputed
+/// from [`Bonds::points`] where it is needed: the positions are in cache as neighbours are
+/// visited, while a stored ξ per bond would be streamed from memory on every pass, which
+/// profiling showed to dominate the step.
+///
+/// A broken bond has its weights set to zero, so every sum over bonds ignores it without a
+/// test; [`Bonds::alive`] records which bonds broke.
 #[derive(Clone, Debug)]
 pub struct Bonds<T: Real, const D: usize> {
     /// Neighbour list: the bonds of each particle, ascending.
     pub list: NeighborList,
-    /// ξ = X_B − X_A per bond entry.
-    pub xi: Vec<SVector<T, D>>,
-    /// ω_A(|ξ|) V_B: A's influence on the bond, times B's volume.
+    /// Reference positions of the real particles, then of the images.
+    pub points: Vec<SVector<T, D>>,
+    /// ω_A(|ξ|) V_B: A's influence on the bond, times B's volume (zero once broken).
     pub w_own: Vec<T>,
-    /// ω_B(|ξ|) V_B: B's influence on the bond, times B's volume.
-    pub w_other: Vec<T>,
+    /// ω_B(|ξ|) V_B when horizons differ; `None` when they are all equal (then it is `w_own`).
+    pub w_other: Option<Vec<T>>,
     /// False once a bond has broken (both entries (A, B) and (B, A) break together).
     pub alive: Vec<bool>,
     /// Number of bonds each particle started with (where ω_A > 0).
@@ -248,15 +254,10 @@ where
     ) -> Result<Self, PdError> {
         let images = Images::build(body, planes)?;
         let n = body.len();
-        let (points, horizons): (Vec<SVector<T, D>>, Vec<T>) = if images.is_empty() {
-            (body.reference.clone(), body.horizon.clone())
-        } else {
-            let mut p = body.reference.clone();
-            p.extend_from_slice(&images.reference);
-            let mut h = body.horizon.clone();
-            h.extend(images.source.iter().map(|&s| body.horizon[s as usize]));
-            (p, h)
-        };
+        let mut points = body.reference.clone();
+        points.extend_from_slice(&images.reference);
+        let mut horizons = body.horizon.clone();
+        horizons.extend(images.source.iter().map(|&s| body.horizon[s as usize]));
         let mut list = search.find(
             &points,
             Radius::PerParticle(&horizons),
@@ -270,20 +271,20 @@ where
                 body.volume[images.source[b - n] as usize]
             }
         };
+        let uniform = horizons.iter().all(|&h| h == horizons[0]);
         let total = list.total_pairs();
-        let mut xi = Vec::with_capacity(total);
         let mut w_own = Vec::with_capacity(total);
-        let mut w_other = Vec::with_capacity(total);
+        let mut w_other = Vec::with_capacity(if uniform { 0 } else { total });
         let mut initial_count = vec![0u32; n];
         for (a, row) in list.iter() {
             for &b in row {
                 let b = b as usize;
-                let x = points[b] - points[a];
-                let r = x.norm();
+                let r = (points[b] - points[a]).norm();
                 let wa = influence.omega(r, horizons[a]) * volume(b);
-                xi.push(x);
                 w_own.push(wa);
-                w_other.push(influence.omega(r, horizons[b]) * volume(b));
+                if !uniform {
+                    w_other.push(influence.omega(r, horizons[b]) * volume(b));
+                }
                 if wa > T::zero() {
                     initial_count[a] += 1;
                 }
@@ -292,9 +293,9 @@ where
         Ok(Self {
             alive: vec![true; total],
             list,
-            xi,
+            points,
             w_own,
-            w_other,
+            w_other: (!uniform).then_some(w_other),
             initial_count,
             images,
         })
@@ -307,24 +308,46 @@ where
             return T::one();
         }
         let range = self.list.offsets()[a]..self.list.offsets()[a + 1];
-        let alive = range
-            .filter(|&e| self.alive[e] && self.w_own[e] > T::zero())
-            .count();
+        let alive = range.filter(|&e| self.w_own[e] > T::zero()).count();
         T::one() - T::count(alive) / T::count(n0 as usize)
-    }
-
-    /// Bond-visits of one pass over all bonds.
-    pub fn len(&self) -> usize {
-        self.xi.len()
-    }
-
-    /// True when no particle has a bond.
-    pub fn is_empty(&self) -> bool {
-        self.xi.is_empty()
     }
 }
 
 impl<T: Real, const D: usize> Bonds<T, D> {
+    /// ξ = X_B − X_A of bond entry `e` of particle `a`.
+    #[inline(always)]
+    pub fn xi(&self, a: usize, e: usize) -> SVector<T, D> {
+        self.points[self.list.indices()[e] as usize] - self.points[a]
+    }
+
+    /// ω_B(|ξ|) V_B of bond entry `e`.
+    #[inline(always)]
+    pub fn w_other(&self, e: usize) -> T {
+        match &self.w_other {
+            Some(w) => w[e],
+            None => self.w_own[e],
+        }
+    }
+
+    /// Breaks bond entry `e` (the caller breaks the reverse entry too).
+    pub fn break_entry(&mut self, e: usize) {
+        self.alive[e] = false;
+        self.w_own[e] = T::zero();
+        if let Some(w) = &mut self.w_other {
+            w[e] = T::zero();
+        }
+    }
+
+    /// Bond-visits of one pass over all bonds.
+    pub fn len(&self) -> usize {
+        self.w_own.len()
+    }
+
+    /// True when no particle has a bond.
+    pub fn is_empty(&self) -> bool {
+        self.w_own.is_empty()
+    }
+
     /// Number of real particles (rows).
     pub fn particles(&self) -> usize {
         self.list.len()
@@ -372,6 +395,11 @@ pub struct ShapeTensors<T: Real, const D: usize> {
     pub k_inv: Vec<SMatrix<T, D, D>>,
     /// m_A = tr K_A = Σ ω |ξ|² V (the weighted volume times D).
     pub trace: Vec<T>,
+    /// 1 / m_A (zero where m_A = 0).
+    pub inv_trace: Vec<T>,
+    /// s_A = Σ_B ω_A V_B ξ, the first moment of the family (zero in the bulk of a regular
+    /// lattice), through which sums of the form Σ_B ω_A V_B c_A ⊗ ξ factor out of bond loops.
+    pub moment: Vec<SVector<T, D>>,
     /// Whether the particle passes the [`ShapeRule`].
     pub supported: Vec<bool>,
     /// Entries appended for mirror images (after the real particles).
@@ -388,17 +416,21 @@ where
         let mut out = Self {
             k_inv: vec![SMatrix::zeros(); n],
             trace: vec![T::zero(); n],
+            inv_trace: Vec::new(),
+            moment: vec![SVector::zeros(); n],
             supported: vec![false; n],
             images_len: 0,
         };
         out.k_inv
             .par_iter_mut()
             .zip(out.trace.par_iter_mut())
+            .zip(out.moment.par_iter_mut())
             .zip(out.supported.par_iter_mut())
             .enumerate()
-            .for_each(|(a, ((k_inv, tr), ok))| {
-                (*k_inv, *tr, *ok) = Self::one(bonds, rule, a);
+            .for_each(|(a, (((k_inv, tr), s), ok))| {
+                (*k_inv, *tr, *s, *ok) = Self::one(bonds, rule, a);
             });
+        out.refresh_inverse_traces();
         out
     }
 
@@ -406,28 +438,52 @@ where
     pub fn recompute(&mut self, bonds: &Bonds<T, D>, rule: &ShapeRule<T>, particles: &[u32]) {
         for &a in particles {
             let a = a as usize;
-            (self.k_inv[a], self.trace[a], self.supported[a]) = Self::one(bonds, rule, a);
+            (
+                self.k_inv[a],
+                self.trace[a],
+                self.moment[a],
+                self.supported[a],
+            ) = Self::one(bonds, rule, a);
         }
+        self.refresh_inverse_traces();
     }
 
-    fn one(bonds: &Bonds<T, D>, rule: &ShapeRule<T>, a: usize) -> (SMatrix<T, D, D>, T, bool) {
+    fn one(
+        bonds: &Bonds<T, D>,
+        rule: &ShapeRule<T>,
+        a: usize,
+    ) -> (SMatrix<T, D, D>, T, SVector<T, D>, bool) {
         let mut k = SMatrix::<T, D, D>::zeros();
+        let mut s = SVector::<T, D>::zeros();
         let mut count = 0;
         for e in bonds.list.offsets()[a]..bonds.list.offsets()[a + 1] {
-            if bonds.alive[e] && bonds.w_own[e] > T::zero() {
-                let xi = bonds.xi[e];
-                k += (xi * bonds.w_own[e]) * xi.transpose();
+            let w = bonds.w_own[e];
+            if w > T::zero() {
+                let xi = bonds.xi(a, e);
+                k += (xi * w) * xi.transpose();
+                s += xi * w;
                 count += 1;
             }
         }
         let tr = k.trace();
         if count < rule.min_bonds || rcond(&k) < rule.rcond_min {
-            return (SMatrix::zeros(), tr, false);
+            return (SMatrix::zeros(), tr, s, false);
         }
         match Dim::<D>::inverse(&k) {
-            Some(inv) => (inv, tr, true),
-            None => (SMatrix::zeros(), tr, false),
+            Some(inv) => (inv, tr, s, true),
+            None => (SMatrix::zeros(), tr, s, false),
         }
+    }
+
+    fn refresh_inverse_traces(&mut self) {
+        self.inv_trace.clear();
+        self.inv_trace.extend(self.trace.iter().map(|&m| {
+            if m > T::zero() {
+                T::one() / m
+            } else {
+                T::zero()
+            }
+        }));
     }
 
     /// Number of unsupported particles (images not counted).
@@ -441,14 +497,17 @@ where
         let n = self.k_inv.len() - self.images_len;
         self.k_inv.truncate(n);
         self.trace.truncate(n);
+        self.moment.truncate(n);
         self.supported.truncate(n);
         for i in 0..images.len() {
             let s = images.source[i] as usize;
             self.k_inv.push(images.tensor(i, &self.k_inv[s]));
             self.trace.push(self.trace[s]);
+            self.moment.push(images.vector(i, &self.moment[s]));
             self.supported.push(self.supported[s]);
         }
         self.images_len = images.len();
+        self.refresh_inverse_traces();
     }
 }
 
@@ -464,19 +523,22 @@ pub fn gradient<T: Real, const D: usize>(
     field: &[SVector<T, D>],
     out: &mut [SMatrix<T, D, D>],
 ) {
+    let offsets = bonds.list.offsets();
+    let indices = bonds.list.indices();
     out[..bonds.particles()]
         .par_iter_mut()
         .enumerate()
         .for_each(|(a, g)| {
             *g = if shape.supported[a] {
-                let fa = field[a];
+                // The differences f_B − f_A are formed first, not factored through the family's
+                // first moment: for a nearly rigid motion they are small against f itself, and in
+                // f32 factoring would turn the rounding of f into spurious strain (PAPER-NOTES,
+                // Precision).
+                let (xa, fa) = (bonds.points[a], field[a]);
                 let mut n = SMatrix::<T, D, D>::zeros();
-                let offsets = bonds.list.offsets();
                 for e in offsets[a]..offsets[a + 1] {
-                    if bonds.alive[e] {
-                        let b = bonds.list.indices()[e] as usize;
-                        n += ((field[b] - fa) * bonds.w_own[e]) * bonds.xi[e].transpose();
-                    }
+                    let b = indices[e] as usize;
+                    n += ((field[b] - fa) * bonds.w_own[e]) * (bonds.points[b] - xa).transpose();
                 }
                 n * shape.k_inv[a]
             } else {

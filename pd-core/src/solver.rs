@@ -205,6 +205,7 @@ where
     force: Vec<SVector<T, D>>,
     step_work: Vec<(T, T)>,
     step_force_energy: Vec<(T, T)>,
+    records: Vec<Neighbour<T, D>>,
     energies: Energies,
 }
 
@@ -292,6 +293,7 @@ where
             force: vec![SVector::zeros(); n],
             step_work: vec![(T::zero(), T::zero()); n],
             step_force_energy: vec![(T::zero(), T::zero()); n],
+            records: Vec::new(),
             energies: Energies::default(),
         })
     }
@@ -396,11 +398,9 @@ where
                 let a = a as usize;
                 let mut l = SVector::<T, D>::zeros();
                 for e in offsets[a]..offsets[a + 1] {
-                    if self.bonds.alive[e] {
-                        let b = indices[e] as usize;
-                        l += (pk[a] * self.bonds.w_own[e] + pk[b] * self.bonds.w_other[e])
-                            * self.bonds.xi[e];
-                    }
+                    let b = indices[e] as usize;
+                    l += (pk[a] * self.bonds.w_own[e] + pk[b] * self.bonds.w_other(e))
+                        * self.bonds.xi(a, e);
                 }
                 -l * self.body.volume[a]
             })
@@ -687,20 +687,21 @@ where
             .collect();
         eps.resize(self.bonds.extended_len(), T::zero());
         self.bonds.images.sync_scalars(&mut eps, n);
-        let (u, xi) = (&self.u, &self.bonds.xi);
+        let (u, bonds) = (&self.u, &self.bonds);
         let broken: Vec<Vec<usize>> = (0..n)
             .into_par_iter()
             .map(|a| {
                 let mut out = Vec::new();
                 for e in offsets[a]..offsets[a + 1] {
-                    if !self.bonds.alive[e] {
+                    if !bonds.alive[e] {
                         continue;
                     }
                     let b = indices[e] as usize;
                     let mut brk = false;
                     if let Some(sc) = dmg.critical_stretch {
-                        let eta = xi[e] + (u[b] - u[a]);
-                        brk |= eta.norm() / xi[e].norm() - T::one() > sc;
+                        let xi = bonds.xi(a, e);
+                        let eta = xi + (u[b] - u[a]);
+                        brk |= eta.norm() / xi.norm() - T::one() > sc;
                     }
                     if let Some(ep) = dmg.critical_plastic_strain {
                         brk |= eps[a].max(eps[b]) > ep;
@@ -718,7 +719,7 @@ where
                 touched.push(a as u32);
             }
             for &e in list {
-                self.bonds.alive[e] = false;
+                self.bonds.break_entry(e);
             }
         }
         if touched.is_empty() {
@@ -792,7 +793,12 @@ where
             grad_u: &self.grad_u,
             rho: &self.rho,
         };
-        ctx.run(&fields, &mut self.force, &mut self.step_force_energy);
+        ctx.run(
+            &fields,
+            &mut self.force,
+            &mut self.step_force_energy,
+            &mut self.records,
+        );
     }
 
     /// G = C · D · M of the stabilisation, or zero without it.
@@ -933,11 +939,8 @@ where
         let (mut num, mut den) = (0.0, 0.0);
         for a in 0..self.body.len() {
             for e in offsets[a]..offsets[a + 1] {
-                if !self.bonds.alive[e] {
-                    continue;
-                }
                 let b = indices[e] as usize;
-                let xi = self.bonds.xi[e];
+                let xi = self.bonds.xi(a, e);
                 let z = (self.u[b] - self.u[a]) - self.grad_u[a] * xi;
                 let w = self.bonds.w_own[e].to_f64();
                 num += w * z.norm_squared().to_f64();
@@ -967,109 +970,153 @@ pub(crate) struct Fields<'a, T: Real, const D: usize> {
     pub rho: &'a [T],
 }
 
+/// What the force pass reads of a neighbour, packed in one record so that visiting a bond
+/// touches two or three cache lines and one bounds check instead of eight arrays.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Neighbour<T: Real, const D: usize> {
+    x: SVector<T, D>,
+    u: SVector<T, D>,
+    v: SVector<T, D>,
+    pk: SMatrix<T, D, D>,
+    rho: T,
+    c: T,
+    inv_m: T,
+    delta: T,
+}
+
+impl<T: Real, const D: usize> Default for Neighbour<T, D> {
+    fn default() -> Self {
+        Self {
+            x: SVector::zeros(),
+            u: SVector::zeros(),
+            v: SVector::zeros(),
+            pk: SMatrix::zeros(),
+            rho: T::zero(),
+            c: T::zero(),
+            inv_m: T::zero(),
+            delta: T::zero(),
+        }
+    }
+}
+
 impl<T: Real, const D: usize> ForceContext<'_, T, D> {
     /// The force density of every particle into `force`, and (viscous power, stabilisation
-    /// energy) densities into `energy`.
+    /// energy) densities into `energy`; `records` is scratch space, reused between calls.
     pub fn run(
         &self,
         fields: &Fields<'_, T, D>,
         force: &mut [SVector<T, D>],
         energy: &mut [(T, T)],
+        records: &mut Vec<Neighbour<T, D>>,
     ) {
-        match (self.viscosity.is_some(), self.g_stab > T::zero()) {
-            (false, false) => self.run_with::<false, false>(fields, force, energy),
-            (true, false) => self.run_with::<true, false>(fields, force, energy),
-            (false, true) => self.run_with::<false, true>(fields, force, energy),
-            (true, true) => self.run_with::<true, true>(fields, force, energy),
+        let ne = self.bonds.extended_len();
+        records.resize(ne, Neighbour::default());
+        let (bonds, shape) = (self.bonds, self.shape);
+        records.par_iter_mut().enumerate().for_each(|(b, r)| {
+            *r = Neighbour {
+                x: bonds.points[b],
+                u: fields.u[b],
+                v: fields.v[b],
+                pk: fields.pk[b],
+                rho: fields.rho[b],
+                c: self.sound_speed[b],
+                inv_m: shape.inv_trace[b],
+                delta: self.horizon[b],
+            };
+        });
+        let var = self.bonds.w_other.is_some();
+        let r: &[Neighbour<T, D>] = records;
+        match (self.viscosity.is_some(), self.g_stab > T::zero(), var) {
+            (false, false, false) => self.run_with::<false, false, false>(fields, r, force, energy),
+            (true, false, false) => self.run_with::<true, false, false>(fields, r, force, energy),
+            (false, true, false) => self.run_with::<false, true, false>(fields, r, force, energy),
+            (true, true, false) => self.run_with::<true, true, false>(fields, r, force, energy),
+            (false, false, true) => self.run_with::<false, false, true>(fields, r, force, energy),
+            (true, false, true) => self.run_with::<true, false, true>(fields, r, force, energy),
+            (false, true, true) => self.run_with::<false, true, true>(fields, r, force, energy),
+            (true, true, true) => self.run_with::<true, true, true>(fields, r, force, energy),
         }
     }
 
     /// `VISC` and `STAB` select the optional terms at compile time, so the bond loop carries no
-    /// branch for an effect that is off.
-    fn run_with<const VISC: bool, const STAB: bool>(
+    /// branch for an effect that is off; `VAR` is true when horizons differ (two weights per
+    /// bond).
+    fn run_with<const VISC: bool, const STAB: bool, const VAR: bool>(
         &self,
         fields: &Fields<'_, T, D>,
+        records: &[Neighbour<T, D>],
         force: &mut [SVector<T, D>],
         energy: &mut [(T, T)],
     ) {
-        let (bonds, shape, horizon, c) = (self.bonds, self.shape, self.horizon, self.sound_speed);
-        let Fields {
-            u,
-            v,
-            pk,
-            grad_u,
-            rho,
-        } = *fields;
+        let (bonds, shape) = (self.bonds, self.shape);
+        let grad_u = fields.grad_u;
         let visc = self.viscosity.unwrap_or_default();
         let g_stab = self.g_stab;
         let d = T::count(D);
         let half = T::c(0.5);
+        let two = T::c(2.0);
         let offsets = bonds.list.offsets();
         let indices = bonds.list.indices();
+        let w_own = &bonds.w_own;
+        let w_other: &[T] = bonds.w_other.as_deref().unwrap_or(w_own);
         force
             .par_iter_mut()
             .zip(energy.par_iter_mut())
             .enumerate()
             .for_each(|(a, (force, energy))| {
-                let mut f = SVector::<T, D>::zeros();
                 let mut visc_power = T::zero();
                 let mut stab_energy = T::zero();
-                let (pk_a, u_a, v_a) = (pk[a], u[a], v[a]);
-                let inv_m = |x: T| {
-                    if x > T::zero() {
-                        T::one() / x
-                    } else {
-                        T::zero()
-                    }
-                };
-                let inv_m_a = inv_m(shape.trace[a]);
-                for e in offsets[a]..offsets[a + 1] {
-                    if !bonds.alive[e] {
-                        continue;
-                    }
-                    let b = indices[e] as usize;
-                    let xi = bonds.xi[e];
-                    let (wa, wb) = (bonds.w_own[e], bonds.w_other[e]);
-                    // Eq. (4) with Eq. (5): T_A⟨ξ⟩ V_B − T_B⟨−ξ⟩ V_B.
-                    f += (pk_a * wa + pk[b] * wb) * xi;
+                let me = &records[a];
+                let grad_u_a = grad_u[a];
+                // Eq. (4) with Eq. (5): Σ_B [T_A⟨ξ⟩ − T_B⟨−ξ⟩] V_B. A's own term sums to
+                // P_A K_A⁻¹ s_A with s_A = Σ_B ω_A V_B ξ, so the loop carries B's terms only.
+                let mut f = me.pk * shape.moment[a];
+                let (lo, hi) = (offsets[a], offsets[a + 1]);
+                for ((&b, &wa), &wb) in indices[lo..hi]
+                    .iter()
+                    .zip(&w_own[lo..hi])
+                    .zip(&w_other[lo..hi])
+                {
+                    let nb = &records[b as usize];
+                    let wb = if VAR { wb } else { wa };
+                    let xi = nb.x - me.x;
+                    f += nb.pk * (xi * wb);
                     if VISC || STAB {
-                        let du = u[b] - u_a;
-                        if STAB && (shape.supported[a] || shape.supported[b]) {
-                            let inv_m_b = inv_m(shape.trace[b]);
-                            let z_a = du - grad_u[a] * xi;
-                            let z_b = du - grad_u[b] * xi;
-                            f += (z_a * (wa * inv_m_a) + z_b * (wb * inv_m_b)) * g_stab;
-                            stab_energy += half * g_stab * wa * inv_m_a * z_a.norm_squared();
+                        let du = nb.u - me.u;
+                        if STAB {
+                            let z_a = du - grad_u_a * xi;
+                            let z_b = du - grad_u[b as usize] * xi;
+                            f += (z_a * (wa * me.inv_m) + z_b * (wb * nb.inv_m)) * g_stab;
+                            stab_energy += wa * me.inv_m * z_a.norm_squared();
                         }
                         if VISC {
+                            // Branch-free: vx⁻ = min(v_AB · x_AB, 0) makes φ, and so the force,
+                            // vanish for separating pairs without a data-dependent branch.
                             let eta = xi + du;
-                            let v_ab = v[b] - v_a;
-                            let vx = v_ab.dot(&eta);
-                            if vx < T::zero() {
-                                let delta = half * (horizon[a] + horizon[b]);
-                                let reg = visc.epsilon * delta;
-                                let phi = delta * vx / (eta.norm_squared() + reg * reg);
-                                let c_bar = half * (c[a] + c[b]);
-                                let rho_bar = half * (rho[a] + rho[b]);
-                                let pi =
-                                    (-visc.alpha * c_bar * phi + visc.beta * phi * phi) / rho_bar;
-                                let q = rho[a] * rho[b] * pi;
-                                let inv_m_b = if shape.trace[b] > T::zero() {
-                                    T::one() / shape.trace[b]
-                                } else {
-                                    inv_m_a
-                                };
-                                let kappa = half * d * (inv_m_a + inv_m_b);
-                                let w = half * (wa + wb);
-                                f -= eta * (q * kappa * w);
-                                // Power dissipated per unit volume of A (half of the pair's).
-                                visc_power -= half * q * kappa * w * vx;
-                            }
+                            let vx = (nb.v - me.v).dot(&eta).min(T::zero());
+                            let delta = half * (me.delta + nb.delta);
+                            let reg = visc.epsilon * delta;
+                            let s2 = eta.norm_squared() + reg * reg;
+                            let c_bar = half * (me.c + nb.c);
+                            // φ = δ̄ vx / s2 and q = ρ_A ρ_B (β φ − α c̄) φ / ρ̄ (Eqs. 11–12), with one
+                            // division: q = 2 ρ_A ρ_B δ̄ vx (β δ̄ vx − α c̄ s2) / (s2² (ρ_A + ρ_B)).
+                            let q = two
+                                * me.rho
+                                * nb.rho
+                                * delta
+                                * vx
+                                * (visc.beta * delta * vx - visc.alpha * c_bar * s2)
+                                / (s2 * s2 * (me.rho + nb.rho));
+                            let kappa = half * d * (me.inv_m + nb.inv_m);
+                            let qkw = q * kappa * half * (wa + wb);
+                            f -= eta * qkw;
+                            // Power dissipated per unit volume of A (half of the pair's).
+                            visc_power -= half * qkw * vx;
                         }
                     }
                 }
                 *force = f;
-                *energy = (visc_power, stab_energy);
+                *energy = (visc_power, half * g_stab * stab_energy);
             });
     }
 }

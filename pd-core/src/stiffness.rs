@@ -42,8 +42,7 @@ where
     let mut g: Vec<T> = (0..n)
         .map(|a| {
             (offsets[a]..offsets[a + 1])
-                .filter(|&e| bonds.alive[e])
-                .fold(T::zero(), |s, e| s + bonds.w_own[e] * bonds.xi[e].norm())
+                .fold(T::zero(), |s, e| s + bonds.w_own[e] * bonds.xi(a, e).norm())
         })
         .collect();
     g.resize(bonds.extended_len(), T::zero());
@@ -57,12 +56,9 @@ where
             let mut sum = T::zero();
             let mut stab = T::zero();
             for e in offsets[a]..offsets[a + 1] {
-                if !bonds.alive[e] {
-                    continue;
-                }
                 let b = indices[e] as usize;
-                let r = bonds.xi[e].norm();
-                let (wa, wb) = (bonds.w_own[e], bonds.w_other[e]);
+                let r = bonds.xi(a, e).norm();
+                let (wa, wb) = (bonds.w_own[e], bonds.w_other(e));
                 sum += r * (wa * g[a] * kappa[a] * kappa[a] + wb * g[b] * kappa[b] * kappa[b]);
                 if g_stab > T::zero() {
                     let inv = |x: T| {

@@ -156,7 +156,7 @@ where
             rho: &rho,
         };
         let mut energy = vec![(T::zero(), T::zero()); n];
-        ctx.run(&fields, &mut out[..n], &mut energy);
+        ctx.run(&fields, &mut out[..n], &mut energy, &mut Vec::new());
         for a in 0..n {
             out[a] = (out[a] + self.body_force[a] * lambda) * self.body.volume[a];
             for k in 0..D {
