@@ -725,9 +725,17 @@ pub struct Boundary {
 pub enum Condition {
     /// Zero displacement.
     Fixed,
-    /// Zero displacement along `normal` (free in the plane).
+    /// Zero displacement along `normal` (free in the plane) on the selected particles.
     Roller {
         /// Constrained direction.
+        normal: Vec<f64>,
+    },
+    /// A plane of mirror symmetry, a roller boundary for nonlocal bodies: the selected layer's
+    /// outer cell faces define the plane, and the particles within a horizon of it are
+    /// mirrored across it (peridynamic bodies), so the families near the face are complete.
+    /// `normal` is axis-aligned and points from the plane into the body.
+    Symmetry {
+        /// Unit normal along a coordinate axis, into the body.
         normal: Vec<f64>,
     },
     /// Prescribed velocity v(t) = velocity · f(t).
@@ -807,6 +815,9 @@ pub enum LoadKind {
         /// Loaded area (m^(D−1)). Default: selected particles' volume over Δ.
         #[serde(default)]
         area: Option<f64>,
+        /// How the load reaches a peridynamic body. Default `consistent`.
+        #[serde(default)]
+        distribution: LoadDistribution,
     },
     /// Traction vector t on a surface.
     Traction {
@@ -821,6 +832,19 @@ pub enum LoadKind {
         /// Acceleration (m/s²), D components.
         acceleration: Vec<f64>,
     },
+}
+
+/// How a surface load is distributed over a peridynamic body.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum LoadDistribution {
+    /// The forces that make the uniform stress −p n ⊗ n an equilibrium, on every particle within
+    /// two horizons of the loaded face (within the footprint of the selected layer): a nonlocal
+    /// body's consistent traction, which leaves no surface-effect imbalance.
+    #[default]
+    Consistent,
+    /// Shared by the selected particles in proportion to their volume (the outer layer only).
+    SurfaceLayer,
 }
 
 /// Time functions f(t) multiplying loads, velocities and targets.

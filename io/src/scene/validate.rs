@@ -642,6 +642,18 @@ pub fn validate(scene: &SceneFile, source: &SceneSource) -> Findings {
                     "roller normal",
                 );
             }
+            Condition::Symmetry { normal } => {
+                let key = format!("{p}.condition.symmetry.normal");
+                v.direction(&key, normal, d, "symmetry-plane normal");
+                let nonzero = normal.iter().filter(|x| **x != 0.0).count();
+                if nonzero != 1 {
+                    v.f.expected(
+                        key,
+                        format!("symmetry-plane normal {normal:?} is not along a coordinate axis"),
+                        "a normal such as [0, 0, 1] or [-1, 0, 0]",
+                    );
+                }
+            }
             Condition::Velocity {
                 velocity,
                 time_function,
@@ -730,6 +742,7 @@ pub fn validate(scene: &SceneFile, source: &SceneSource) -> Findings {
                 magnitude,
                 direction,
                 area,
+                distribution: _,
             } => {
                 v.finite(
                     &format!("{p}.kind.pressure.magnitude"),
