@@ -10,23 +10,30 @@ use neighbors::Real;
 pub enum TimeFunction {
     /// 1 for all t.
     Constant,
-    /// 0 before `start`, 1 after (a step load).
+    /// 0 before `start`, 1 from it on (a step load).
     Step {
         /// Time at which the load is switched on (s).
         start: f64,
     },
-    /// ½ (1 − cos(π t / duration)) up to `duration`, then 1: the smooth ("harmonic", Fig. 2)
-    /// ramp of Sec. 5.1 as PAPER-NOTES reads it.
-    SmoothRamp {
+    /// A ramp from 0 at t = 0 to 1 at `duration`, then held: with `cosine`,
+    /// ½ (1 − cos(π t / duration)) (the smooth, "harmonic" loading of Fig. 2 as PAPER-NOTES
+    /// reads it); otherwise linear.
+    Ramp {
         /// Rise time (s).
         duration: f64,
+        /// Cosine (smooth) rather than linear.
+        cosine: bool,
     },
-    /// sin(2π t / period + phase).
+    /// mean + amplitude · sin(2π frequency t + phase).
     Harmonic {
-        /// Period (s).
-        period: f64,
+        /// Frequency (Hz).
+        frequency: f64,
+        /// Amplitude.
+        amplitude: f64,
         /// Phase (rad).
         phase: f64,
+        /// Mean value.
+        mean: f64,
     },
     /// Piecewise-linear interpolation of (time, value) pairs, held constant outside.
     Table {
@@ -52,11 +59,23 @@ impl TimeFunction {
             TimeFunction::Step { start } if !start.is_finite() => {
                 bad("step start", *start, "a finite time")
             }
-            TimeFunction::SmoothRamp { duration } if !(duration.is_finite() && *duration > 0.0) => {
+            TimeFunction::Ramp { duration, .. } if !(duration.is_finite() && *duration > 0.0) => {
                 bad("ramp duration", *duration, "a finite time > 0")
             }
-            TimeFunction::Harmonic { period, .. } if !(period.is_finite() && *period > 0.0) => {
-                bad("harmonic period", *period, "a finite time > 0")
+            TimeFunction::Harmonic {
+                frequency,
+                amplitude,
+                phase,
+                mean,
+            } if ![frequency, amplitude, phase, mean]
+                .iter()
+                .all(|v| v.is_finite()) =>
+            {
+                bad(
+                    "harmonic parameters",
+                    f64::NAN,
+                    "finite frequency, amplitude, phase and mean",
+                )
             }
             TimeFunction::Table { times, values } => {
                 if times.is_empty() || times.len() != values.len() {
@@ -92,18 +111,20 @@ impl TimeFunction {
                     0.0
                 }
             }
-            TimeFunction::SmoothRamp { duration } => {
-                if t >= *duration {
-                    1.0
-                } else if t <= 0.0 {
-                    0.0
+            TimeFunction::Ramp { duration, cosine } => {
+                let s = (t / duration).clamp(0.0, 1.0);
+                if *cosine {
+                    0.5 * (1.0 - (core::f64::consts::PI * s).cos())
                 } else {
-                    0.5 * (1.0 - (core::f64::consts::PI * t / duration).cos())
+                    s
                 }
             }
-            TimeFunction::Harmonic { period, phase } => {
-                (2.0 * core::f64::consts::PI * t / period + phase).sin()
-            }
+            TimeFunction::Harmonic {
+                frequency,
+                amplitude,
+                phase,
+                mean,
+            } => mean + amplitude * (2.0 * core::f64::consts::PI * frequency * t + phase).sin(),
             TimeFunction::Table { times, values } => {
                 let k = times.partition_point(|&x| x <= t);
                 if k == 0 {
@@ -212,7 +233,10 @@ mod tests {
     fn time_functions() {
         assert_eq!(TimeFunction::Step { start: 1.0 }.at(0.5), 0.0);
         assert_eq!(TimeFunction::Step { start: 1.0 }.at(1.0), 1.0);
-        let r = TimeFunction::SmoothRamp { duration: 2.0 };
+        let r = TimeFunction::Ramp {
+            duration: 2.0,
+            cosine: true,
+        };
         assert_eq!(r.at(-1.0), 0.0);
         assert!((r.at(1.0) - 0.5).abs() < 1e-15);
         assert_eq!(r.at(3.0), 1.0);
@@ -232,10 +256,18 @@ mod tests {
             .validate()
             .is_err()
         );
-        assert!(
-            TimeFunction::SmoothRamp { duration: 0.0 }
-                .validate()
-                .is_err()
+        let bad = TimeFunction::Ramp {
+            duration: 0.0,
+            cosine: false,
+        };
+        assert!(bad.validate().is_err());
+        assert_eq!(
+            TimeFunction::Ramp {
+                duration: 2.0,
+                cosine: false
+            }
+            .at(0.5),
+            0.25
         );
     }
 }

@@ -94,6 +94,9 @@ pub struct Options<T> {
     pub stabilization: Option<Stabilization<T>>,
     /// Bond breaking, if any.
     pub damage: Option<Damage<T>>,
+    /// Mass-proportional damping coefficient c (1/s): a force −c ρ₀ v per unit volume (the
+    /// damping of Sec. 5.2, used to reach a steady state).
+    pub damping: Option<T>,
     /// The rule for ill-conditioned shape tensors.
     pub shape_rule: ShapeRule<T>,
 }
@@ -105,6 +108,7 @@ impl<T: Real> Options<T> {
             viscosity: None,
             stabilization: None,
             damage: None,
+            damping: None,
             shape_rule: ShapeRule::new(d),
         }
     }
@@ -131,6 +135,8 @@ pub struct Energies {
     pub viscous_dissipation: f64,
     /// Kinetic energy removed at rigid walls.
     pub wall_dissipation: f64,
+    /// Energy removed by mass-proportional damping.
+    pub damping_dissipation: f64,
     /// Work of external loads.
     pub external_work: f64,
     /// Work of constraint reactions.
@@ -146,6 +152,7 @@ impl Energies {
             + self.stabilization
             + self.viscous_dissipation
             + self.wall_dissipation
+            + self.damping_dissipation
             - self.external_work
             - self.constraint_work
     }
@@ -199,6 +206,9 @@ where
     body_force: Vec<SVector<T, D>>,
     /// Constraint reaction force density at the current time.
     reaction: Vec<SVector<T, D>>,
+    /// b and the reactions at the start of the step (trapezoidal work).
+    body_force_old: Vec<SVector<T, D>>,
+    reaction_old: Vec<SVector<T, D>>,
     // Scratch, reused every step.
     du: Vec<SVector<T, D>>,
     grad_du: Vec<SMatrix<T, D, D>>,
@@ -288,6 +298,8 @@ where
             pk: vec![SMatrix::zeros(); ne],
             body_force: vec![SVector::zeros(); n],
             reaction: vec![SVector::zeros(); n],
+            body_force_old: vec![SVector::zeros(); n],
+            reaction_old: vec![SVector::zeros(); n],
             du: vec![SVector::zeros(); ne],
             grad_du: vec![SMatrix::zeros(); n],
             force: vec![SVector::zeros(); n],
@@ -497,6 +509,20 @@ where
             .map(|(x, u)| x + u)
             .collect()
     }
+    /// The force the constraints exert on a set of particles, Σ V R (N): the reactions that
+    /// hold the constrained velocity components, e.g. the load a displacement-controlled
+    /// boundary carries.
+    pub fn reaction_force(&self, particles: &[u32]) -> SVector<f64, D> {
+        let mut r = SVector::<f64, D>::zeros();
+        for &p in particles {
+            let p = p as usize;
+            for k in 0..D {
+                r[k] += (self.reaction[p][k] * self.body.volume[p]).to_f64();
+            }
+        }
+        r
+    }
+
     /// The internal force density L of the current configuration (without loads).
     pub fn internal_force(&self) -> &[SVector<T, D>] {
         &self.force
@@ -528,8 +554,16 @@ where
         }
     }
 
-    /// Checks a time step against [`PdSolver::stable_time_step`].
-    pub fn check_time_step(&self, dt: T) -> Result<(), PdError> {
+    /// Checks a time step for stability, in two tiers. A step within the conservative bound
+    /// [`PdSolver::stable_time_step`] passes at once. Above it, the bound (a Gershgorin sum
+    /// over ~100 bonds, typically several times too low for a lattice) is not the last word:
+    /// the largest eigenvalue of the linearised M⁻¹K is estimated by Krylov–Schur
+    /// ([`PdSolver::largest_eigenvalue`], a few hundred force evaluations) and the step
+    /// passes if it is within 0.9 × 2/ω_max. The margin covers the damping of the artificial
+    /// viscosity (central differences with damping ratio ξ are stable to 2(√(1+ξ²) − ξ)/ω,
+    /// 0.9 × 2/ω for ξ ≈ 0.1) and stiffening under moderate compression; the estimate is
+    /// taken at the current state, so a run that compresses strongly should re-check.
+    pub fn check_time_step(&self, dt: T) -> Result<TimeStepCheck, PdError> {
         if !(dt.is_finite() && dt > T::zero()) {
             return Err(PdError::InvalidParameter {
                 name: "time step",
@@ -537,15 +571,26 @@ where
                 expected: "a finite value > 0 (s)",
             });
         }
-        let stable = self.stable_time_step();
-        if dt > stable {
-            return Err(PdError::UnstableTimeStep {
-                dt: dt.to_f64(),
-                stable: stable.to_f64(),
+        let bound = self.stable_time_step().to_f64();
+        if dt.to_f64() <= bound {
+            return Ok(TimeStepCheck {
+                stable: bound,
                 how: "conservative stiffness bound",
             });
         }
-        Ok(())
+        let how =
+            "0.9 × 2/ω_max, ω_max² the Krylov–Schur estimate of the largest eigenvalue of M⁻¹K";
+        let eig = self.largest_eigenvalue(1e-6)?;
+        let stable = 0.9 * eig.critical_time_step;
+        if dt.to_f64() <= stable {
+            Ok(TimeStepCheck { stable, how })
+        } else {
+            Err(PdError::UnstableTimeStep {
+                dt: dt.to_f64(),
+                stable,
+                how,
+            })
+        }
     }
 
     // --- stepping ----------------------------------------------------------------------------
@@ -584,7 +629,8 @@ where
         }
 
         // 5. Forces at tⁿ⁺¹.
-        let old_terms = self.external_power_terms();
+        self.body_force_old.copy_from_slice(&self.body_force);
+        self.reaction_old.copy_from_slice(&self.reaction);
         self.time = t_new;
         self.update_body_force();
         self.compute_pk();
@@ -595,7 +641,7 @@ where
         self.kick(half, t_new);
 
         self.steps += 1;
-        self.account_energy(dt, old_terms);
+        self.account_energy(dt);
         Ok(())
     }
 
@@ -813,6 +859,8 @@ where
     fn accelerate(&mut self) {
         let density = &self.body.density;
         let constrained = &self.constrained;
+        let damping = self.options.damping.unwrap_or(T::zero());
+        let v = &self.v;
         self.a
             .par_iter_mut()
             .zip(self.reaction.par_iter_mut())
@@ -821,7 +869,8 @@ where
             .enumerate()
             .for_each(|(i, (((a, r), f), b))| {
                 let total = f + b;
-                *a = total / density[i];
+                // Damping acts on the velocity at hand (v^{n+½} within a step).
+                *a = total / density[i] - v[i] * damping;
                 *r = SVector::zeros();
                 for k in 0..D {
                     if constrained[i][k] != u32::MAX {
@@ -861,35 +910,37 @@ where
         }
     }
 
-    /// (external force, reaction) densities at the start of a step, for the trapezoidal work.
-    fn external_power_terms(&self) -> (Vec<SVector<T, D>>, Vec<SVector<T, D>>) {
-        (self.body_force.clone(), self.reaction.clone())
-    }
-
-    fn account_energy(&mut self, dt: T, (b_old, r_old): (Vec<SVector<T, D>>, Vec<SVector<T, D>>)) {
+    fn account_energy(&mut self, dt: T) {
         let vol = &self.body.volume;
         let mut e = self.energies;
-        let mut ext = 0.0;
-        let mut con = 0.0;
-        let mut work = 0.0;
-        let mut plastic = 0.0;
-        let mut visc = 0.0;
-        let mut stab = 0.0;
+        let (mut ext, mut con, mut work, mut plastic, mut visc, mut stab, mut damp) =
+            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let c = self.options.damping.map(|c| c.to_f64()).unwrap_or(0.0);
         for a in 0..vol.len() {
             let va = vol[a].to_f64();
             let du = self.du[a];
-            ext += va * 0.5 * (b_old[a] + self.body_force[a]).dot(&du).to_f64();
-            con += va * 0.5 * (r_old[a] + self.reaction[a]).dot(&du).to_f64();
+            ext += va
+                * 0.5
+                * (self.body_force_old[a] + self.body_force[a])
+                    .dot(&du)
+                    .to_f64();
+            con += va * 0.5 * (self.reaction_old[a] + self.reaction[a]).dot(&du).to_f64();
             work += va * self.step_work[a].0.to_f64();
             plastic += va * self.step_work[a].1.to_f64();
             visc += va * self.step_force_energy[a].0.to_f64();
             stab += va * self.step_force_energy[a].1.to_f64();
+            if c > 0.0 {
+                // Power c ρ₀ |v|² at the mid-step velocity Δu/Δt.
+                let v = du / dt;
+                damp += va * c * self.body.density[a].to_f64() * v.norm_squared().to_f64();
+            }
         }
         e.external_work += ext;
         e.constraint_work += con;
         e.internal_work += work;
         e.plastic_dissipation += plastic;
         e.viscous_dissipation += visc * dt.to_f64();
+        e.damping_dissipation += damp * dt.to_f64();
         e.stabilization = stab;
         e.kinetic = self.kinetic_energy();
         self.energies = e;
@@ -1123,5 +1174,46 @@ impl<T: Real, const D: usize> ForceContext<'_, T, D> {
 
 mod adr;
 mod quasistatic;
-pub use adr::{Adr, AdrReport};
-pub use quasistatic::{QuasiStatic, QuasiStaticReport, StableStep};
+pub use adr::{Adr, AdrProgress, AdrReport};
+
+/// The outcome of [`PdSolver::check_time_step`]: the stable step the request was held
+/// against and how it was found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TimeStepCheck {
+    /// The stable time step (s).
+    pub stable: f64,
+    /// How it was estimated.
+    pub how: &'static str,
+}
+
+/// The round-off floor of a static residual ‖R‖ / load scale. The residual of the force sums
+/// at an exact solution is a few ε (measured on the 256-particle test column: 1.5 ε in f32),
+/// growing slowly with the particle count; a requested tolerance below ε is raised to it, and
+/// a solver whose residual has stopped falling once below 10³ ε (1.2e-4 in f32, 2.2e-13 in
+/// f64) has converged as far as the precision allows: it stops and says so. (A fixed floor of
+/// 10³ ε left 1.3 % error in the f32 test column; stopping at stagnation leaves 3e-4.)
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RoundOff {
+    /// The tolerance to aim for.
+    pub target: f64,
+    /// Below this a stagnating residual is accepted.
+    pub accept: f64,
+}
+
+impl RoundOff {
+    pub fn of<T: Real>(tolerance: f64) -> Self {
+        let eps = T::EPSILON.to_f64();
+        Self {
+            target: tolerance.max(eps),
+            accept: tolerance.max(1e3 * eps),
+        }
+    }
+
+    /// The relaxation's best residual `best` has not improved by 1 % for `since` of its
+    /// `done` iterations: stagnation once below `accept` and flat for 1000 iterations and a
+    /// fifth of the run.
+    pub fn stagnated(&self, best: f64, since: usize, done: usize) -> bool {
+        best <= self.accept && since >= 1000.max(done / 5)
+    }
+}
+pub use quasistatic::{QuasiStatic, QuasiStaticReport, StableStep, TrialBuffers};

@@ -151,9 +151,22 @@ fn a_time_step_above_the_stable_one_is_an_error() {
         Options::bare(3),
     )
     .unwrap();
-    let dt = s.stable_time_step();
-    assert!(s.check_time_step(dt).is_ok());
-    let e = s.check_time_step(dt * 1.5).unwrap_err();
+    // Within the conservative bound: accepted without an eigenvalue estimate.
+    let bound = s.stable_time_step();
+    assert_eq!(
+        s.check_time_step(bound).unwrap().how,
+        "conservative stiffness bound"
+    );
+    // Above the bound but below 0.9 × 2/ω_max: accepted on the Krylov–Schur estimate.
+    let crit = s.largest_eigenvalue(1e-8).unwrap().critical_time_step as f32;
+    assert!(
+        bound < 0.85 * crit,
+        "the bound {bound} is not below 0.85 × {crit}"
+    );
+    let c = s.check_time_step(0.85 * crit).unwrap();
+    assert!(c.how.contains("Krylov–Schur"), "{}", c.how);
+    // At the critical step: refused, naming both steps.
+    let e = s.check_time_step(crit).unwrap_err();
     assert!(
         e.to_string().contains("exceeds the stable time step"),
         "{e}"

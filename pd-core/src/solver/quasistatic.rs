@@ -8,8 +8,8 @@ use constitutive::{ConstitutiveModel, StepKinematics};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::matrix_free::{
     IdentityPrecond, LinOp, Precond,
-    bicgstab::{BicgParams, bicgstab, bicgstab_scratch},
-    conjugate_gradient::{CgParams, conjugate_gradient, conjugate_gradient_scratch},
+    bicgstab::{BicgError, BicgParams, bicgstab, bicgstab_scratch},
+    conjugate_gradient::{CgError, CgParams, conjugate_gradient, conjugate_gradient_scratch},
     eigen::{PartialEigenParams, partial_self_adjoint_eigen, partial_self_adjoint_eigen_scratch},
 };
 use faer::{Col, Mat, MatMut, MatRef, Par};
@@ -23,11 +23,15 @@ use std::time::Instant;
 pub struct QuasiStatic {
     /// Load increments from zero to the full load.
     pub increments: usize,
-    /// Converged when ‖R‖ ≤ tolerance × the load scale (Σ V |b|).
+    /// Converged when ‖R‖ ≤ tolerance × the load scale (Σ V |b|), or when a Newton step no
+    /// longer halves a residual that is at the round-off floor (see [`super::RoundOff`]).
     pub tolerance: f64,
     /// Newton iterations per increment at most.
     pub max_newton: usize,
-    /// Relative tolerance of each linear solve.
+    /// The tightest relative tolerance asked of a linear solve. Each Newton iteration asks
+    /// only what it needs (an inexact Newton method, Eisenstat & Walker 1996): the larger of
+    /// this, 10 √ε (the noise of the finite-difference Jacobian–vector products; a solve
+    /// cannot go below it) and a tenth of tolerance / current residual.
     pub linear_tolerance: f64,
     /// Krylov iterations per linear solve at most.
     pub max_linear: usize,
@@ -58,8 +62,13 @@ pub struct QuasiStaticReport {
     pub linear_iterations: usize,
     /// Residual evaluations (each a full force evaluation) in all.
     pub residual_evaluations: usize,
+    /// Linear solves that hit `max_linear` before their tolerance; their last iterate was
+    /// used as the Newton step (the Newton residual, not the linear one, decides convergence).
+    pub linear_unconverged: usize,
     /// Final ‖R‖ / load scale.
     pub residual: f64,
+    /// Some increment stopped at the round-off floor above `tolerance`.
+    pub round_off_limited: bool,
     /// Wall time (s).
     pub wall_s: f64,
 }
@@ -77,6 +86,37 @@ pub struct StableStep {
     pub wall_s: f64,
 }
 
+/// Work space of trial residual evaluations, kept between calls so that Krylov iterations
+/// and relaxation steps do not allocate.
+#[derive(Debug, Default)]
+pub struct TrialBuffers<T: Real, const D: usize> {
+    u: Vec<SVector<T, D>>,
+    du: Vec<SVector<T, D>>,
+    v: Vec<SVector<T, D>>,
+    grad_du: Vec<SMatrix<T, D, D>>,
+    grad_u: Vec<SMatrix<T, D, D>>,
+    pk: Vec<SMatrix<T, D, D>>,
+    rho: Vec<T>,
+    energy: Vec<(T, T)>,
+    records: Vec<super::Neighbour<T, D>>,
+    /// A trial displacement and its residual (Jacobian–vector products).
+    trial: Vec<SVector<T, D>>,
+    residual: Vec<SVector<T, D>>,
+}
+
+impl<T: Real, const D: usize> TrialBuffers<T, D> {
+    fn resize(&mut self, ne: usize) {
+        self.u.resize(ne, SVector::zeros());
+        self.du.resize(ne, SVector::zeros());
+        self.v.resize(ne, SVector::zeros());
+        self.grad_du.resize(ne, SMatrix::zeros());
+        self.grad_u.resize(ne, SMatrix::zeros());
+        self.pk.resize(ne, SMatrix::zeros());
+        self.rho.resize(ne, T::zero());
+        self.energy.resize(ne, (T::zero(), T::zero()));
+    }
+}
+
 impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> PdSolver<T, D, M>
 where
     Dim<D>: DimOps<D>,
@@ -84,44 +124,52 @@ where
     /// The force residual R_A = V_A (L_A(u) + λ b_A) for trial displacements `u`, with the
     /// material updated from the committed states by the step u − uⁿ and nothing committed.
     /// Constrained components are zero.
-    /// `u` and `out` cover the real particles.
+    /// `u` and `out` cover the real particles. Allocates its work space; repeated
+    /// evaluations should reuse one through [`PdSolver::trial_residual_with`].
     pub fn trial_residual(
         &self,
         u: &[SVector<T, D>],
         lambda: T,
         out: &mut [SVector<T, D>],
     ) -> Result<(), PdError> {
+        self.trial_residual_with(u, lambda, out, &mut TrialBuffers::default())
+    }
+
+    /// [`PdSolver::trial_residual`] with caller-owned work space (sized on first use).
+    pub fn trial_residual_with(
+        &self,
+        u: &[SVector<T, D>],
+        lambda: T,
+        out: &mut [SVector<T, D>],
+        buf: &mut TrialBuffers<T, D>,
+    ) -> Result<(), PdError> {
         let n = self.n;
         let ne = self.bonds.extended_len();
+        buf.resize(ne);
         let images = &self.bonds.images;
-        let mut u_ext = u[..n].to_vec();
-        u_ext.resize(ne, SVector::zeros());
-        images.sync_vectors(&mut u_ext, n);
-        let du: Vec<SVector<T, D>> = u_ext.iter().zip(&self.u).map(|(a, b)| a - b).collect();
-        let mut grad_du = vec![SMatrix::zeros(); n];
-        gradient(&self.bonds, &self.shape, &du, &mut grad_du);
-        let mut pk = vec![SMatrix::zeros(); ne];
-        let mut rho = vec![T::zero(); ne];
-        let mut grad_u = vec![SMatrix::zeros(); ne];
+        buf.u[..n].copy_from_slice(&u[..n]);
+        images.sync_vectors(&mut buf.u, n);
+        for ((d, a), b) in buf.du.iter_mut().zip(&buf.u).zip(&self.u) {
+            *d = a - b;
+        }
+        gradient(&self.bonds, &self.shape, &buf.du, &mut buf.grad_du);
         let model = &self.model;
         let shape = &self.shape;
-        pk[..n]
+        buf.pk[..n]
             .par_iter_mut()
-            .zip(rho[..n].par_iter_mut())
-            .zip(grad_u[..n].par_iter_mut())
+            .zip(buf.rho[..n].par_iter_mut())
+            .zip(buf.grad_u[..n].par_iter_mut())
+            .zip(buf.grad_du[..n].par_iter())
             .enumerate()
-            .try_for_each(|(a, ((pk, rho), gu))| {
-                *gu = self.grad_u[a] + grad_du[a];
+            .try_for_each(|(a, (((pk, rho), gu), gdu))| {
+                *gu = self.grad_u[a] + gdu;
                 *rho = self.body.density[a];
                 if !shape.supported[a] {
                     *pk = SMatrix::zeros();
                     return Ok(());
                 }
                 let up = model
-                    .update(
-                        &self.states[a],
-                        &StepKinematics::new(self.grad_u[a], grad_du[a]),
-                    )
+                    .update(&self.states[a], &StepKinematics::new(self.grad_u[a], *gdu))
                     .map_err(|source| PdError::Material {
                         particle: a,
                         step: self.steps,
@@ -136,10 +184,9 @@ where
                 };
                 Ok::<(), PdError>(())
             })?;
-        images.sync_tensors(&mut pk, n);
-        images.sync_tensors(&mut grad_u, n);
-        images.sync_scalars(&mut rho, n);
-        let v = vec![SVector::zeros(); ne];
+        images.sync_tensors(&mut buf.pk, n);
+        images.sync_tensors(&mut buf.grad_u, n);
+        images.sync_scalars(&mut buf.rho, n);
         let ctx = ForceContext {
             bonds: &self.bonds,
             shape: &self.shape,
@@ -149,14 +196,18 @@ where
             g_stab: self.stabilization_modulus(),
         };
         let fields = Fields {
-            u: &u_ext,
-            v: &v,
-            pk: &pk,
-            grad_u: &grad_u,
-            rho: &rho,
+            u: &buf.u,
+            v: &buf.v,
+            pk: &buf.pk,
+            grad_u: &buf.grad_u,
+            rho: &buf.rho,
         };
-        let mut energy = vec![(T::zero(), T::zero()); n];
-        ctx.run(&fields, &mut out[..n], &mut energy, &mut Vec::new());
+        ctx.run(
+            &fields,
+            &mut out[..n],
+            &mut buf.energy[..n],
+            &mut buf.records,
+        );
         for a in 0..n {
             out[a] = (out[a] + self.body_force[a] * lambda) * self.body.volume[a];
             for k in 0..D {
@@ -206,15 +257,20 @@ where
             .collect()
     }
 
-    /// Solves the static problem L(u) + λ b = 0 with λ ramped to 1 in `opts.increments`
-    /// increments (loads at the current time), by Newton's method with matrix-free Krylov
-    /// solves: conjugate gradients when the model's tangent is symmetric, BiCGSTAB otherwise.
-    /// Jacobian–vector products are finite differences of the residual; trial evaluations never
-    /// commit material state; each converged increment is committed as one material step.
-    pub fn solve_quasi_static(&mut self, opts: &QuasiStatic) -> Result<QuasiStaticReport, PdError> {
+    /// Solves the static problem L(u) + b(t) = 0 at `opts.increments` times evenly spaced from
+    /// the current time to `end_time` (the loads' time functions evaluated there, prescribed
+    /// velocities integrated into prescribed displacement increments), by Newton's method with
+    /// matrix-free Krylov solves: conjugate gradients when the model's tangent is symmetric,
+    /// BiCGSTAB otherwise. Jacobian–vector products are finite differences of the residual;
+    /// trial evaluations never commit material state; each converged increment is committed as
+    /// one material step, after which `observe` sees the solver.
+    pub fn solve_quasi_static(
+        &mut self,
+        opts: &QuasiStatic,
+        end_time: f64,
+        mut observe: impl FnMut(&Self),
+    ) -> Result<QuasiStaticReport, PdError> {
         let start = Instant::now();
-        self.update_body_force();
-        let scale = self.load_scale();
         let symmetric = self.model.symmetric_tangent();
         let k_dof = self.dof_stiffness();
         let n = self.n;
@@ -224,21 +280,34 @@ where
             newton_iterations: 0,
             linear_iterations: 0,
             residual_evaluations: 0,
+            linear_unconverged: 0,
             residual: f64::INFINITY,
+            round_off_limited: false,
             wall_s: 0.0,
         };
-        let mut u = self.u[..n].to_vec();
         let mut r = vec![SVector::<T, D>::zeros(); n];
+        let mut buf = TrialBuffers::default();
+        let t0 = self.time;
+        let lambda = T::one();
         for inc in 1..=report.increments {
-            let lambda = T::c(inc as f64 / report.increments as f64);
+            let mut u = self.begin_increment(t0, end_time, inc, report.increments);
+            self.trial_residual_with(&u, lambda, &mut r, &mut buf)?;
+            let scale = self.load_scale().max(norm(&r));
+            let floor = super::RoundOff::of::<T>(opts.tolerance);
+            let mut previous = f64::INFINITY;
             for newton in 0..=opts.max_newton {
-                self.trial_residual(&u, lambda, &mut r)?;
+                self.trial_residual_with(&u, lambda, &mut r, &mut buf)?;
                 report.residual_evaluations += 1;
                 let rn = norm(&r);
                 report.residual = rn / scale;
-                if report.residual <= opts.tolerance {
+                if report.residual <= floor.target {
                     break;
                 }
+                if report.residual <= floor.accept && report.residual > 0.5 * previous {
+                    report.round_off_limited = true;
+                    break;
+                }
+                previous = report.residual;
                 if newton == opts.max_newton {
                     return Err(PdError::NoConvergence {
                         what: "Newton iteration of the quasi-static solver",
@@ -253,6 +322,7 @@ where
                     lambda,
                     k_dof: &k_dof,
                     evaluations: std::sync::atomic::AtomicUsize::new(0),
+                    buffers: Default::default(),
                 };
                 let precond = Jacobi {
                     inv_diag: k_dof
@@ -260,6 +330,11 @@ where
                         .flat_map(|&k| std::iter::repeat_n(1.0 / k, D))
                         .collect(),
                 };
+                let eta = opts
+                    .linear_tolerance
+                    .max(10.0 * T::EPSILON.to_f64().sqrt())
+                    .max(0.1 * floor.target / report.residual)
+                    .min(0.5);
                 let rhs = flatten(&r);
                 let mut x = Mat::<f64>::zeros(n * D, 1);
                 let iters = if symmetric {
@@ -267,7 +342,7 @@ where
                         MemBuffer::new(conjugate_gradient_scratch(&precond, &op, 1, Par::Seq));
                     let params = CgParams {
                         abs_tolerance: 0.0,
-                        rel_tolerance: opts.linear_tolerance,
+                        rel_tolerance: eta,
                         max_iters: opts.max_linear,
                         ..Default::default()
                     };
@@ -282,6 +357,11 @@ where
                         MemStack::new(&mut mem),
                     ) {
                         Ok(info) => info.iter_count,
+                        // x holds the last iterate: the Newton residual judges it.
+                        Err(CgError::NoConvergence { .. }) => {
+                            report.linear_unconverged += 1;
+                            opts.max_linear
+                        }
                         Err(e) => {
                             return Err(PdError::LinearSolver {
                                 what: format!("conjugate gradient: {e:?}"),
@@ -298,7 +378,7 @@ where
                     ));
                     let params = BicgParams {
                         abs_tolerance: 0.0,
-                        rel_tolerance: opts.linear_tolerance,
+                        rel_tolerance: eta,
                         max_iters: opts.max_linear,
                         ..Default::default()
                     };
@@ -314,13 +394,17 @@ where
                         MemStack::new(&mut mem),
                     ) {
                         Ok(info) => info.iter_count,
-                        Err(e) => {
-                            return Err(PdError::LinearSolver {
-                                what: format!("BiCGSTAB: {e:?}"),
-                            });
+                        Err(BicgError::NoConvergence { .. }) => {
+                            report.linear_unconverged += 1;
+                            opts.max_linear
                         }
                     }
                 };
+                if x.col(0).iter().any(|v| !v.is_finite()) {
+                    return Err(PdError::LinearSolver {
+                        what: format!("{} produced a non-finite Newton step", report.method),
+                    });
+                }
                 report.linear_iterations += iters;
                 report.residual_evaluations +=
                     op.evaluations.load(std::sync::atomic::Ordering::Relaxed);
@@ -333,6 +417,7 @@ where
             }
             // Commit the increment as one material step.
             self.commit_displacement(&u)?;
+            observe(self);
         }
         for v in &mut self.v {
             *v = SVector::zeros();
@@ -342,6 +427,34 @@ where
         }
         report.wall_s = start.elapsed().as_secs_f64();
         Ok(report)
+    }
+
+    /// Advances the time to increment `inc` of `count` between `t0` and `end_time`, evaluates
+    /// the loads there, and returns the committed displacements plus the prescribed increments
+    /// of the velocity-constrained components (the initial guess of the increment).
+    pub(crate) fn begin_increment(
+        &mut self,
+        t0: f64,
+        end_time: f64,
+        inc: usize,
+        count: usize,
+    ) -> Vec<SVector<T, D>> {
+        let t_prev = self.time;
+        let t = t0 + (end_time - t0) * inc as f64 / count as f64;
+        let t_mid = 0.5 * (t_prev + t);
+        self.time = t;
+        self.update_body_force();
+        let dt = T::c(t - t_prev);
+        let mut u = self.u[..self.n].to_vec();
+        for (a, c) in self.constrained.iter().enumerate() {
+            for k in 0..D {
+                if c[k] != u32::MAX {
+                    let con = &self.constraints[c[k] as usize];
+                    u[a][k] += con.velocity[k] * T::c(con.time.at(t_mid)) * dt;
+                }
+            }
+        }
+        u
     }
 
     /// Moves to displacements `u` in one material step from the committed state and commits.
@@ -383,6 +496,7 @@ where
             lambda: T::one(),
             k_dof: &k_dof,
             evaluations: std::sync::atomic::AtomicUsize::new(0),
+            buffers: Default::default(),
         };
         let op = MassScaled {
             jac: &jac,
@@ -450,6 +564,7 @@ where
     lambda: T,
     k_dof: &'a [f64],
     evaluations: std::sync::atomic::AtomicUsize,
+    buffers: std::sync::Mutex<TrialBuffers<T, D>>,
 }
 
 impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> core::fmt::Debug for Jacobian<'_, T, D, M>
@@ -481,31 +596,45 @@ where
             .map(|r| r.amax().to_f64())
             .fold(0.0, f64::max);
         let u_scale = self.u.iter().map(|u| u.amax().to_f64()).fold(0.0, f64::max);
-        let h = eps * (u_scale + r_scale / k_mean).max(f64::MIN_POSITIVE) / xn;
-        let trial: Vec<SVector<T, D>> = (0..n)
-            .map(|a| SVector::<T, D>::from_fn(|k, _| self.u[a][k] + T::c(h * x[a * D + k])))
-            .collect();
-        let mut r = vec![SVector::<T, D>::zeros(); n];
+        // At an unloaded reference state u and r vanish; a thousandth of the mean horizon is
+        // then the displacement scale (any small step is exact for a linear response).
+        let length = self.solver.horizon[..n]
+            .iter()
+            .map(|h| h.to_f64())
+            .sum::<f64>()
+            / n as f64;
+        let h = eps * (u_scale + r_scale / k_mean).max(1e-3 * length) / xn;
+        let mut guard = self.buffers.lock().unwrap_or_else(|e| e.into_inner());
+        let buf = &mut *guard;
+        let mut trial = std::mem::take(&mut buf.trial);
+        let mut r = std::mem::take(&mut buf.residual);
+        trial.clear();
+        trial.extend(
+            (0..n).map(|a| SVector::<T, D>::from_fn(|k, _| self.u[a][k] + T::c(h * x[a * D + k]))),
+        );
+        r.resize(n, SVector::zeros());
         self.evaluations
             .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        if self
+        let ok = self
             .solver
-            .trial_residual(&trial, self.lambda, &mut r)
-            .is_err()
-        {
+            .trial_residual_with(&trial, self.lambda, &mut r, buf)
+            .is_ok();
+        if !ok {
             out.iter_mut().for_each(|o| *o = f64::NAN);
-            return;
-        }
-        for a in 0..n {
-            for k in 0..D {
-                let i = a * D + k;
-                out[i] = if self.solver.constrained[a][k] != u32::MAX {
-                    x[i] * self.k_dof[a]
-                } else {
-                    -(r[a][k] - self.r0[a][k]).to_f64() / h
-                };
+        } else {
+            for a in 0..n {
+                for k in 0..D {
+                    let i = a * D + k;
+                    out[i] = if self.solver.constrained[a][k] != u32::MAX {
+                        x[i] * self.k_dof[a]
+                    } else {
+                        -(r[a][k] - self.r0[a][k]).to_f64() / h
+                    };
+                }
             }
         }
+        buf.trial = trial;
+        buf.residual = r;
     }
 }
 

@@ -1,0 +1,256 @@
+//! Zero-energy-mode control, the stable time step (conservative bound against the Krylov–Schur
+//! eigenvalue), bond breaking and isolated fragments.
+
+use constitutive::{DruckerPrager, DruckerPragerParameters, LinearElastic};
+use nalgebra::{Matrix3, SVector, Vector3};
+use neighbors::{CellList, Real, lattice};
+use pd_core::{
+    Body, Bonds, Conical, Constraint, Damage, Options, PdSolver, Stabilization, TimeFunction,
+};
+
+fn block<T: Real>(counts: [usize; 3], dx: f64, origin: [f64; 3]) -> Body<T, 3> {
+    let x = lattice::cell_centred::<T, 3>(counts, dx, origin);
+    let m = x.len();
+    Body::new(
+        x,
+        vec![T::c(dx * dx * dx); m],
+        vec![T::c(1800.0); m],
+        vec![T::c(3.015 * dx); m],
+    )
+    .unwrap()
+}
+
+/// Zero-energy modes and their control. On a lattice the checkerboard field
+/// u_A = (−1)^(i+j+k) a e_x is invisible to the correspondence deformation gradient (the
+/// two bonds ±ξ of every pair see the same neighbour displacement, so Σ ω (u_B − u_A) ⊗ ξ
+/// vanishes): away from the surfaces it carries no stress and meets no resistance. A block
+/// given that velocity field therefore drifts into it without bound (the non-affine norm grows
+/// as t²), while with the stabilisation of Silling (2017) it oscillates, bounded. The control
+/// must keep the mode at least 10× smaller over four wave transits and change a smooth
+/// motion (the block's first axial mode) by less than 2 % of its peak mean stress: it acts on
+/// the non-affine part only, which a smooth field has little of (most of it in the truncated
+/// families at the surfaces). Both effects grow with the coefficient C; measured here
+/// (ratio, change): C = 0.002: 5.3×, 0.35 %; 0.005: 12.3×, 0.88 %; 0.01: 20.5×, 1.8 %;
+/// 0.02: 37×, 3.5 %; 0.05: 79×, 7.2 %. The test runs C = 0.005.
+#[test]
+fn zero_energy_mode_control() {
+    let dx = 0.01;
+    let cells = 10;
+    let length = cells as f64 * dx;
+    let run = |c: Option<f64>, checker: f64, smooth: f64| {
+        let body = block::<f64>([cells; 3], dx, [0.0; 3]);
+        let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+        let options = Options {
+            stabilization: c.map(|c| Stabilization { coefficient: c }),
+            ..Options::bare(3)
+        };
+        let model = LinearElastic::new(1e8, 0.25).unwrap();
+        let c_p = model.elasticity().p_wave_speed(1800.0);
+        let mut s = PdSolver::new(body, bonds, model, options).unwrap();
+        s.set_velocity(|_, x| {
+            let idx = |v: f64| (v / dx).floor() as i64;
+            let parity = if (idx(x.x) + idx(x.y) + idx(x.z)).rem_euclid(2) == 0 {
+                1.0
+            } else {
+                -1.0
+            };
+            Vector3::new(
+                checker * parity + smooth * (std::f64::consts::PI * x.x / length).cos(),
+                0.0,
+                0.0,
+            )
+        });
+        let dt = s.stable_time_step();
+        let steps = (4.0 * length / c_p / dt).ceil() as usize;
+        let mut norm_max: f64 = 0.0;
+        let mut history = Vec::with_capacity(steps);
+        for _ in 0..steps {
+            s.step(dt).unwrap();
+            norm_max = norm_max.max(s.non_affine_norm());
+            let n = s.body().len();
+            history.push((0..n).map(|a| s.stress(a)[(0, 0)]).sum::<f64>() / n as f64);
+        }
+        (norm_max, history)
+    };
+    let (off, _) = run(None, 0.1, 0.0);
+    let (on, _) = run(Some(0.005), 0.1, 0.0);
+    println!(
+        "checkerboard: non-affine norm, max over four transits: {off:.3e} without control, {on:.3e} with (ratio {:.1})",
+        off / on
+    );
+    let (_, h_off) = run(None, 0.0, 1.0);
+    let (_, h_on) = run(Some(0.005), 0.0, 1.0);
+    let peak = h_off.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let diff = h_off
+        .iter()
+        .zip(&h_on)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    println!(
+        "first axial mode: peak mean σ_xx {peak:.4e} Pa, largest change with control {diff:.3e} Pa ({:.3} % of the peak)",
+        100.0 * diff / peak
+    );
+    assert!(
+        off >= 10.0 * on,
+        "control reduces the zero-energy mode only {:.1}×",
+        off / on
+    );
+    assert!(
+        diff <= 0.02 * peak,
+        "the control changed a smooth motion by more than 2 %"
+    );
+}
+
+/// The conservative time step (a Gershgorin bound) never exceeds the critical step of the
+/// linearised problem from faer's Krylov–Schur estimate of ω²_max, and that critical step is
+/// real: stepping just below it stays bounded, just above it blows up.
+#[test]
+fn stable_time_step_bound_and_eigenvalue() {
+    let make = || {
+        let body = block::<f64>([7, 7, 7], 0.05, [0.0; 3]);
+        let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+        PdSolver::new(
+            body,
+            bonds,
+            LinearElastic::new(1e8, 0.25).unwrap(),
+            Options::bare(3),
+        )
+        .unwrap()
+    };
+    let s = make();
+    let conservative = s.stable_time_step();
+    let eig = s.largest_eigenvalue(1e-8).unwrap();
+    println!(
+        "conservative Δt {conservative:.4e} s, Krylov–Schur critical Δt {:.4e} s ({} force evaluations, {:.2} s); ratio {:.2}",
+        eig.critical_time_step,
+        eig.applications,
+        eig.wall_s,
+        eig.critical_time_step / conservative
+    );
+    assert!(
+        conservative <= eig.critical_time_step,
+        "the bound is not conservative"
+    );
+    let energy_after = |factor: f64| {
+        let mut s = make();
+        s.set_velocity(|a, _| Vector3::new(1e-3 * ((a * 7919) % 13) as f64 - 6e-3, 0.0, 0.0));
+        let e0 = s.energies().kinetic;
+        for _ in 0..3000 {
+            // A blow-up may end in an inverted deformation, which the solver reports.
+            if s.step(factor * eig.critical_time_step).is_err() {
+                return f64::INFINITY;
+            }
+        }
+        let e = s.energies();
+        (e.kinetic + e.strain()) / e0
+    };
+    let below = energy_after(0.97);
+    let above = energy_after(1.05);
+    println!("energy after 3000 steps: ×{below:.3} at 0.97 Δt_crit, ×{above:.3e} at 1.05 Δt_crit");
+    // Below the limit velocity Verlet conserves a shadow energy; the energy measured with
+    // synchronised velocities differs from it, for the highest mode, by up to the factor
+    // 1/(1 − (ω Δt/2)²) = 17 at 0.97 Δt_crit, so bounded means below that. Above the limit
+    // the highest mode grows by |λ| ≈ 1.9 per step (λ² − (2 − (ω Δt)²) λ + 1 = 0).
+    assert!(
+        below < 1.0 / (1.0 - 0.97f64.powi(2)),
+        "unstable below the critical step"
+    );
+    assert!(
+        above > 1e3,
+        "stable above the critical step: the estimate is too low"
+    );
+}
+
+/// A bar pulled apart at both ends breaks by the critical-stretch criterion: the damage
+/// concentrates, the pieces separate, and nothing becomes NaN (the fragments' shape tensors
+/// are handled by the shape rule).
+#[test]
+fn bonds_break_and_fragments_stay_finite() {
+    let body = block::<f64>([30, 3, 3], 0.01, [0.0; 3]);
+    let n = body.len();
+    let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+    let options = Options {
+        damage: Some(Damage {
+            critical_stretch: Some(0.01),
+            critical_plastic_strain: None,
+        }),
+        stabilization: Some(Stabilization { coefficient: 0.05 }),
+        ..Options::bare(3)
+    };
+    let mut s =
+        PdSolver::new(body, bonds, LinearElastic::new(1e8, 0.25).unwrap(), options).unwrap();
+    let x: Vec<SVector<f64, 3>> = s.body().reference.clone();
+    let left: Vec<u32> = (0..n as u32).filter(|&i| x[i as usize].x < 0.02).collect();
+    let right: Vec<u32> = (0..n as u32).filter(|&i| x[i as usize].x > 0.28).collect();
+    s.add_constraint(Constraint::velocity(
+        left,
+        Vector3::new(-2.0, 0.0, 0.0),
+        TimeFunction::Constant,
+    ))
+    .unwrap();
+    s.add_constraint(Constraint::velocity(
+        right,
+        Vector3::new(2.0, 0.0, 0.0),
+        TimeFunction::Constant,
+    ))
+    .unwrap();
+    let dt = s.stable_time_step() * 0.5;
+    for _ in 0..3000 {
+        s.step(dt).unwrap();
+    }
+    assert!(
+        s.displacement()
+            .iter()
+            .all(|u| u.iter().all(|v| v.is_finite()))
+    );
+    assert!(s.velocity().iter().all(|u| u.iter().all(|v| v.is_finite())));
+    let damage: Vec<f64> = (0..n).map(|a| s.bonds().damage(a)).collect();
+    let broken = s.bonds().alive.iter().filter(|&&a| !a).count();
+    let max_damage = damage.iter().cloned().fold(0.0, f64::max);
+    // Separation: the widest gap between particles along the bar.
+    let mut xs: Vec<f64> = s.positions().iter().map(|p| p.x).collect();
+    xs.sort_by(f64::total_cmp);
+    let gap = xs.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+    println!("{broken} bond entries broken, max damage {max_damage:.2}, gap {gap:.4} m");
+    assert!(broken > 0 && max_damage > 0.4, "the bar did not break");
+    assert!(gap > 0.02, "the pieces did not separate");
+}
+
+/// Isolated fragments of one, two and three particles flying apart: unsupported by the shape
+/// rule (no stress), they move ballistically and never produce NaN, with Drucker–Prager,
+/// viscosity and stabilisation on.
+#[test]
+fn isolated_fragments_move_ballistically() {
+    let pts = vec![
+        Vector3::new(0.0, 0.0, 0.0),
+        Vector3::new(1.0, 0.0, 0.0),
+        Vector3::new(1.01, 0.0, 0.0),
+        Vector3::new(2.0, 0.0, 0.0),
+        Vector3::new(2.01, 0.0, 0.0),
+        Vector3::new(2.0, 0.01, 0.0),
+    ];
+    let n = pts.len();
+    let body = Body::new(pts, vec![1e-6; n], vec![1800.0; n], vec![0.03; n]).unwrap();
+    let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+    let options = Options {
+        viscosity: Some(Default::default()),
+        stabilization: Some(Stabilization { coefficient: 0.1 }),
+        ..Options::bare(3)
+    };
+    let model = DruckerPrager::new(DruckerPragerParameters::table1()).unwrap();
+    let mut s = PdSolver::new(body, bonds, model, options).unwrap();
+    assert_eq!(s.shape().unsupported(), n);
+    s.set_prestress(&(Matrix3::identity() * -1e5));
+    s.set_velocity(|a, _| Vector3::new(a as f64, -(a as f64), 0.5));
+    let dt = 1e-6;
+    for _ in 0..1000 {
+        s.step(dt).unwrap();
+    }
+    for (a, u) in s.displacement().iter().enumerate() {
+        assert!(u.iter().all(|v| v.is_finite()));
+        // No stress force: only the (conservative) stabilisation springs act within a
+        // fragment, so the single particle moves exactly ballistically.
+        if a == 0 {
+            assert!((u - Vector3::new(0.0, 0.0, 0.5) * 1e-3).norm() < 1e-12);
+        }
+    }
+}

@@ -1,0 +1,263 @@
+//! The static solvers against confined compression: a soil column on symmetry planes (rollers
+//! on the four sides and the bottom, reflected bonds, so no surface effect there) under a top
+//! pressure distributed consistently. The exact answer of our formulation is a uniform
+//! stretch: the rate form σ̇ = C : D integrates, in uniaxial strain, to σ_zz = M ln F_zz, and
+//! the dead load on the reference area gives P_zz = σ_zz = −p (lateral stretch 1), so
+//! u_z(z) = (e^(−p/M) − 1) z at every particle (M the P-wave modulus). That differs from the
+//! linear u_z = −p z / M by the relative p / 2M = 4.2e-6 at 1 kPa, which these tests resolve.
+//! A correspondence model with linearly complete shape tensors reproduces a uniform stretch
+//! exactly once the surface effect is removed, so the only errors are the solver tolerance
+//! and round-off.
+//!
+//! Column: 0.4 m × 0.4 m × 1.6 m, Δ = 0.1 m (4 × 4 × 16 = 256 particles), δ = 3.015 Δ,
+//! Table 1 soil (Drucker–Prager, elastic at these loads), p = 1 kPa.
+
+use constitutive::{ConstitutiveModel, DruckerPrager, DruckerPragerParameters, LinearElastic};
+use nalgebra::{Matrix3, SVector};
+use neighbors::{CellList, Dim, DimOps, Real, lattice};
+use pd_core::{
+    Adr, Body, Bonds, Conical, Load, Options, PdSolver, QuasiStatic, SymmetryPlane, TimeFunction,
+};
+
+const DX: f64 = 0.1;
+const HEIGHT: f64 = 1.6;
+const PRESSURE: f64 = 1000.0;
+
+fn column<T: Real, M: ConstitutiveModel<T, 3>>(model: M, time: TimeFunction) -> PdSolver<T, 3, M>
+where
+    Dim<3>: DimOps<3>,
+{
+    let nz = (HEIGHT / DX).round() as usize;
+    let x = lattice::cell_centred::<T, 3>([4, 4, nz], DX, [0.0; 3]);
+    let m = x.len();
+    let body = Body::new(
+        x,
+        vec![T::c(DX * DX * DX); m],
+        vec![T::c(1800.0); m],
+        vec![T::c(3.015 * DX); m],
+    )
+    .unwrap();
+    let planes = [
+        SymmetryPlane {
+            axis: 0,
+            position: T::zero(),
+            body_above: true,
+        },
+        SymmetryPlane {
+            axis: 0,
+            position: T::c(0.4),
+            body_above: false,
+        },
+        SymmetryPlane {
+            axis: 1,
+            position: T::zero(),
+            body_above: true,
+        },
+        SymmetryPlane {
+            axis: 1,
+            position: T::c(0.4),
+            body_above: false,
+        },
+        SymmetryPlane {
+            axis: 2,
+            position: T::zero(),
+            body_above: true,
+        },
+    ];
+    let bonds = Bonds::build_with_symmetry(&body, &Conical, &mut CellList::new(), &planes).unwrap();
+    let mut s = PdSolver::new(body, bonds, model, Options::bare(3)).unwrap();
+    // σ̂ = −e_z ⊗ e_z (unit pressure on the top face) over the particles within two horizons
+    // of the top: its forces sum to the 0.16 m² area times the unit pressure.
+    let top: Vec<u32> = (0..m as u32)
+        .filter(|&i| s.body().reference[i as usize].z.to_f64() > HEIGHT - 2.0 * 3.015 * DX)
+        .collect();
+    let mut sigma = Matrix3::<T>::zeros();
+    sigma[(2, 2)] = -T::one();
+    let force = s.consistent_traction(&sigma, &top);
+    let total: f64 = force.iter().map(|f| f.z.to_f64()).sum();
+    assert!(
+        (total + 0.16).abs() < 1e-5,
+        "consistent traction sums to {total} N, not −0.16 N"
+    );
+    s.add_load(Load::Traction {
+        particles: top,
+        force,
+        amplitude: T::c(PRESSURE),
+        time,
+    })
+    .unwrap();
+    s
+}
+
+fn p_wave_modulus(e: f64, nu: f64) -> f64 {
+    e * (1.0 - nu) / ((1.0 + nu) * (1.0 - 2.0 * nu))
+}
+
+/// Largest error of u_z against (e^(−p/M) − 1) z over all particles, relative to the top
+/// value, at pressure `p`.
+fn column_error<T: Real, M: ConstitutiveModel<T, 3>>(
+    s: &PdSolver<T, 3, M>,
+    p: f64,
+    modulus: f64,
+) -> f64
+where
+    Dim<3>: DimOps<3>,
+{
+    let stretch = (-p / modulus).exp_m1();
+    s.body()
+        .reference
+        .iter()
+        .zip(s.displacement())
+        .map(|(x, u)| (u.z.to_f64() - stretch * x.z.to_f64()).abs() / (stretch * HEIGHT).abs())
+        .fold(0.0, f64::max)
+}
+
+fn soil() -> DruckerPrager<f64> {
+    DruckerPrager::new(DruckerPragerParameters::table1()).unwrap()
+}
+
+fn soil32() -> DruckerPrager<f32> {
+    DruckerPrager::new(DruckerPragerParameters::table1()).unwrap()
+}
+
+fn table1_modulus() -> f64 {
+    let p = DruckerPragerParameters::table1();
+    p_wave_modulus(p.youngs_modulus, p.poisson_ratio)
+}
+
+/// ADR converges to the confined-compression answer. The error left is the residual times
+/// the column's error-to-residual ratio, about 2.4e3 (measured in f64: 2.4e-7 at a residual
+/// of 1e-10; bound 1e-6). f32 relaxes to its round-off floor of about ε, so 1.2e-7 × 2.4e3 ≈
+/// 3e-4 is expected (measured 3.2e-4); bound 1e-3.
+#[test]
+fn adr_reproduces_confined_compression() {
+    let m = table1_modulus();
+    let mut s = column::<f64, _>(soil(), TimeFunction::Step { start: 0.0 });
+    let opts = Adr {
+        tolerance: 1e-10,
+        ..Adr::default()
+    };
+    let r = s.solve_adr(&opts, 1.0, |_| {}).unwrap();
+    let e = column_error(&s, PRESSURE, m);
+    println!(
+        "ADR f64: {} pseudo-steps, residual {:.1e}, error {e:.2e}, {:.2} s",
+        r.iterations, r.residual, r.wall_s
+    );
+    assert!(e < 1e-6, "ADR f64 error {e}");
+
+    let mut s = column::<f32, _>(soil32(), TimeFunction::Step { start: 0.0 });
+    let r = s.solve_adr(&opts, 1.0, |_| {}).unwrap();
+    let e = column_error(&s, PRESSURE, m);
+    println!(
+        "ADR f32: {} pseudo-steps, residual {:.1e}, error {e:.2e}, {:.2} s",
+        r.iterations, r.residual, r.wall_s
+    );
+    assert!(e < 1e-3, "ADR f32 error {e}");
+}
+
+/// Newton–Krylov (CG: the tangent of associative Drucker–Prager is symmetric) in ten load
+/// increments of a smooth ramp: every increment is on the exact path, so the error at each
+/// increment is the Newton tolerance times the conditioning.
+#[test]
+fn newton_krylov_follows_the_load_path() {
+    let m = table1_modulus();
+    let ramp = TimeFunction::Ramp {
+        duration: 1.0,
+        cosine: true,
+    };
+    let mut s = column::<f64, _>(soil(), ramp.clone());
+    let opts = QuasiStatic {
+        increments: 10,
+        tolerance: 1e-10,
+        ..QuasiStatic::default()
+    };
+    let mut worst: f64 = 0.0;
+    let r = s
+        .solve_quasi_static(&opts, 1.0, |s| {
+            worst = worst.max(column_error(s, PRESSURE * ramp.at(s.time()), m));
+        })
+        .unwrap();
+    println!(
+        "Newton–{}: {} Newton, {} Krylov iterations, {} unconverged solves, residual {:.1e}, worst path error {worst:.2e}, {:.2} s",
+        r.method,
+        r.newton_iterations,
+        r.linear_iterations,
+        r.linear_unconverged,
+        r.residual,
+        r.wall_s
+    );
+    assert_eq!(r.method, "cg");
+    assert!(worst < 1e-6, "path error {worst}");
+    assert!(column_error(&s, PRESSURE, m) < 1e-6);
+}
+
+/// A linear elastic column in f32 by Newton–Krylov: one increment; the error bound as for ADR
+/// (measured 0.9–2.7e-4 depending on where the noisy last Newton step lands).
+#[test]
+fn newton_krylov_in_f32() {
+    let model = LinearElastic::<f32>::new(98454200.0, 0.25).unwrap();
+    let m = p_wave_modulus(98_454_200.0, 0.25);
+    let mut s = column::<f32, _>(model, TimeFunction::Step { start: 0.0 });
+    let r = s
+        .solve_quasi_static(
+            &QuasiStatic {
+                tolerance: 1e-10,
+                ..QuasiStatic::default()
+            },
+            1.0,
+            |_| {},
+        )
+        .unwrap();
+    let e = column_error(&s, PRESSURE, m);
+    println!(
+        "Newton–{} f32: {} Newton, {} Krylov iterations, residual {:.1e}, error {e:.2e}",
+        r.method, r.newton_iterations, r.linear_iterations, r.residual
+    );
+    assert!(e < 1e-3, "f32 error {e}");
+}
+
+/// The exact stretch is an equilibrium of the discrete equations: its residual is the
+/// round-off of the force sums (f32: below 10 ε of the load) or, in f64, the one-step
+/// midpoint integration of the logarithmic strain, whose stress error is (p/M)²/12 ≈ 6e-12
+/// relative (bound 1e-11).
+#[test]
+fn the_exact_stretch_is_an_equilibrium() {
+    fn residual<T: Real, M: ConstitutiveModel<T, 3>>(model: M) -> f64
+    where
+        Dim<3>: DimOps<3>,
+    {
+        let mut s = column::<T, _>(model, TimeFunction::Step { start: 0.0 });
+        // Zero iterations (any residual passes): just moves the loads to t = 1.
+        s.solve_adr(
+            &Adr {
+                tolerance: 10.0,
+                ..Adr::default()
+            },
+            1.0,
+            |_| {},
+        )
+        .unwrap();
+        let stretch = (-PRESSURE / table1_modulus()).exp_m1();
+        let u: Vec<SVector<T, 3>> = s
+            .body()
+            .reference
+            .iter()
+            .map(|x| SVector::<T, 3>::new(T::zero(), T::zero(), T::c(stretch) * x.z))
+            .collect();
+        let mut r = vec![SVector::<T, 3>::zeros(); u.len()];
+        s.trial_residual(&u, T::one(), &mut r).unwrap();
+        r.iter()
+            .map(|v| v.norm_squared().to_f64())
+            .sum::<f64>()
+            .sqrt()
+            / (PRESSURE * 0.16)
+    }
+    let r32 = residual::<f32, _>(soil32());
+    let r64 = residual::<f64, _>(soil());
+    println!(
+        "residual of the exact stretch / load: f32 {r32:.2e} ({:.1} ε), f64 {r64:.2e}",
+        r32 / f32::EPSILON as f64
+    );
+    assert!(r32 < 10.0 * f32::EPSILON as f64, "f32 residual {r32}");
+    assert!(r64 < 1e-11, "f64 residual {r64}");
+}
