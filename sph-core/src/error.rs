@@ -19,6 +19,58 @@ pub enum SphError {
         /// The allowed range, in words.
         expected: &'static str,
     },
+    /// A per-particle state is out of range (negative energy, non-finite velocity…).
+    #[error("{what} of particle {index} is {value}; expected {expected}")]
+    InvalidState {
+        /// Which quantity.
+        what: &'static str,
+        /// Particle index.
+        index: usize,
+        /// The offending value.
+        value: f64,
+        /// The allowed range, in words.
+        expected: &'static str,
+    },
+    /// An equation of state gives c² ≤ 0 (or not finite) at a particle's state.
+    #[error(
+        "{eos} gives c² = {c2:e} m²/s² at density {rho:e} kg/m³ and specific internal energy \
+         {e:e} J/kg (particle {index}); expected c² > 0: the EOS parameters ({params}) are \
+         outside their physical range at this state"
+    )]
+    NonPhysicalSoundSpeed {
+        /// EOS name.
+        eos: &'static str,
+        /// The EOS parameters in words.
+        params: String,
+        /// Particle index.
+        index: usize,
+        /// Density.
+        rho: f64,
+        /// Specific internal energy.
+        e: f64,
+        /// c².
+        c2: f64,
+    },
+    /// A field became NaN or infinite during a run.
+    #[error("{field} of particle {index} is not finite at step {step} (t = {time:e} s)")]
+    NonFinite {
+        /// Which field.
+        field: &'static str,
+        /// Particle index.
+        index: usize,
+        /// Step number.
+        step: u64,
+        /// Simulated time.
+        time: f64,
+    },
+    /// A configuration is inconsistent (e.g. a periodic box narrower than two supports).
+    #[error("{what}: {detail}")]
+    InvalidConfig {
+        /// Which setting.
+        what: &'static str,
+        /// What is wrong and what was expected.
+        detail: String,
+    },
     /// The neighbour search rejected its input.
     #[error(transparent)]
     Neighbor(#[from] NeighborError),

@@ -26,11 +26,15 @@
 #![warn(missing_docs)]
 
 mod correction;
+mod eos;
 mod error;
+pub mod gas;
 mod kernel;
+pub mod riemann;
 
 pub use correction::{
     CorrectionInverses, correction_matrices, invert_corrections, stress_divergence,
 };
+pub use eos::{CjState, EquationOfState, IdealGas, Jwl, JwlParams};
 pub use error::SphError;
 pub use kernel::{CubicSpline, Gaussian, Kernel, WendlandC2};
