@@ -1,1 +1,1211 @@
-//! placeholder
+//! SPH gas dynamics of the explosive products (Sec. 2.2, Eqs. 31–34, with the signs and the
+//! corrected-gradient form of PAPER-NOTES).
+//!
+//! With P_A = p_A/ρ_A², g_A = ∇_A W(x_A − x_B, h_A), g′_B = ∇_B W(x_B − x_A, h_B) (B's own
+//! gradient of the pair, = −g_A for equal smoothing lengths) and C_A = M_A⁻¹ for corrected
+//! gradients (M of Eq. 29) or I for the standard form, the rates are
+//!
+//! - continuity (Eq. 31): Dρ_A/Dt = Σ_B m_B (v_A − v_B)·C_A g_A (or summation density
+//!   ρ_A = Σ_B m_B W_AB, self included, as an option);
+//! - momentum (Eq. 32): Dv_A/Dt = −Σ_B m_B [P_A C_A g_A − P_B C_B g′_B + Π_AB ḡ_AB];
+//! - energy (Eq. 33): De_A/Dt = Σ_B m_B [P_A (v_A − v_B)·C_A g_A + ½ Π_AB (v_A − v_B)·ḡ_AB]
+//!   = P_A Dρ_A/Dt + viscous heating.
+//!
+//! Each particle's own correction acts on its own pressure term (the per-particle form), so the
+//! pair force m_A m_B [−P_A C_A g_A + P_B C_B g′_B] is antisymmetric in A ↔ B: linear momentum is
+//! conserved exactly, and Σ m (v·Dv/Dt + De/Dt) = 0 pair by pair, so the semi-discrete total
+//! energy is conserved exactly too — for any smoothing lengths, as long as the neighbour list is
+//! symmetric. The energy equation is the compatible one, de = (p/ρ²) dρ along the discrete
+//! continuity equation.
+//!
+//! Π_AB is Monaghan's viscosity (Eq. 11 with v_AB = v_B − v_A, PAPER-NOTES on Eq. 16): for
+//! approaching pairs, μ = h̄ (v_B − v_A)·(x_B − x_A)/(r² + ε²), ε = 0.1 h̄, and
+//! Π = (−α c̄ μ + β μ²)/ρ̄; it acts along the *uncorrected* symmetrised gradient
+//! ḡ = ½ (g_A − g′_B), which is antisymmetric and keeps the pair's viscous heating
+//! ½ Π (v_A − v_B)·ḡ non-negative (a corrected direction can make it negative).
+//!
+//! Where M_A is ill-conditioned (reciprocal condition number, Frobenius norm, below
+//! `rcond_min`: free-surface corners, an isolated particle, a line of particles in 2D), the
+//! particle falls back to C_A = I: still conservative (the pair form does not need C_A = C_B),
+//! only first-order inconsistent there. The number of such particles is reported.
+//!
+//! Time integration: kick–drift–kick leapfrog with one rate evaluation per step (the rates at
+//! the end of a step are those at the start of the next). ρ and e are advanced additively,
+//! with a positivity guard that takes over only where a step would remove more than half of
+//! the value (see `advance`). The step is the smallest of the CFL vote C_cfl h/(c + 1.2(α c + β μ_max)),
+//! the force vote C_f √(h/|a|) and the density-change vote C_ρ ρ/|Dρ/Dt|, limited in growth.
+//!
+//! Neighbours: a cell list over the real particles and the ghosts of the boundaries
+//! ([`Boundary`]), with radius κ h (1 + skin) and rebuilt only when some particle has moved, or
+//! its smoothing length grown, by more than the skin allows (Verlet list). Pairs outside both
+//! supports contribute exact zeros, so the results do not depend on the skin.
+//!
+//! Everything is parallel over particles with rayon, gather-style (each particle sums its own
+//! row in list order): results are bitwise identical for any number of threads.
+
+mod boundary;
+mod burn;
+
+pub use boundary::Boundary;
+pub use burn::{Initiation, ProgrammedBurn};
+
+use crate::{EquationOfState, Kernel, SphError};
+use boundary::Ghosts;
+use burn::BurnState;
+use nalgebra::{SMatrix, SVector};
+use neighbors::{
+    CellList, Dim, DimOps, NeighborList, NeighborSearch, Radius, Real, SearchMode, rcond,
+};
+use rayon::prelude::*;
+
+/// How density is obtained.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum DensityForm {
+    /// Integrate the continuity equation (Eq. 31). Right at free surfaces; the default.
+    #[default]
+    Continuity,
+    /// ρ_A = Σ_B m_B W(x_A − x_B, h_A), self included (underestimates at free surfaces).
+    Summation,
+}
+
+/// Which kernel gradient the pressure terms use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum GradientForm {
+    /// ∇W as it is.
+    Standard,
+    /// M⁻¹ ∇W (Eqs. 28–30), each particle's own M on its own terms: the paper's form.
+    #[default]
+    Corrected,
+}
+
+/// How smoothing lengths evolve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum SmoothingLength {
+    /// Each particle keeps the h it was given.
+    Fixed,
+    /// h = η (m/ρ)^(1/D), from the current density (lagged by one evaluation with summation
+    /// density). No grad-h terms: conservation is unaffected (see the module docs), the
+    /// variation of h enters only as a consistency error.
+    Adaptive {
+        /// η, smoothing lengths per particle spacing (1.2–1.3 is usual).
+        eta: f64,
+    },
+}
+
+impl Default for SmoothingLength {
+    fn default() -> Self {
+        SmoothingLength::Adaptive { eta: 1.2 }
+    }
+}
+
+/// Monaghan's artificial viscosity (Eqs. 11–17).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Viscosity {
+    /// Linear (bulk) coefficient α.
+    pub alpha: f64,
+    /// Quadratic (von Neumann–Richtmyer) coefficient β.
+    pub beta: f64,
+    /// ε / h̄, the regulariser of μ's denominator (the paper's 0.1).
+    pub epsilon: f64,
+}
+
+impl Default for Viscosity {
+    /// α = β = 1, ε = 0.1 h̄: the paper's values.
+    fn default() -> Self {
+        Self {
+            alpha: 1.0,
+            beta: 1.0,
+            epsilon: 0.1,
+        }
+    }
+}
+
+/// Time-step control.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct TimeStepControl {
+    /// Courant number of the CFL vote.
+    pub cfl: f64,
+    /// Coefficient of the force vote √(h/|a|).
+    pub force: f64,
+    /// Largest relative change of density per step (vote C_ρ ρ/|Dρ/Dt|).
+    pub density: f64,
+    /// Largest growth of the step from one step to the next.
+    pub max_growth: f64,
+    /// Upper bound on the step.
+    pub dt_max: f64,
+    /// A fixed step instead of the votes (as the paper's runs use); `None` for adaptive.
+    pub fixed: Option<f64>,
+}
+
+impl Default for TimeStepControl {
+    fn default() -> Self {
+        Self {
+            cfl: 0.3,
+            force: 0.25,
+            density: 0.1,
+            max_growth: 1.1,
+            dt_max: f64::INFINITY,
+            fixed: None,
+        }
+    }
+}
+
+/// Everything that configures the gas solver (every field can come from a scene file).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
+pub struct GasConfig {
+    /// Continuity or summation density.
+    pub density: DensityForm,
+    /// Standard or corrected gradients.
+    pub gradient: GradientForm,
+    /// Below this reciprocal condition number of M the particle uses the standard gradient.
+    pub rcond_min: f64,
+    /// Fixed or adaptive smoothing lengths.
+    pub smoothing: SmoothingLength,
+    /// Artificial viscosity, if any.
+    pub viscosity: Option<Viscosity>,
+    /// Time-step control.
+    pub time_step: TimeStepControl,
+    /// Verlet skin as a fraction of the support radius (0: rebuild every step).
+    pub skin: f64,
+    /// One boundary per axis (missing axes are free).
+    pub boundaries: Vec<Boundary>,
+}
+
+impl Default for GasConfig {
+    fn default() -> Self {
+        Self {
+            density: DensityForm::Continuity,
+            gradient: GradientForm::Corrected,
+            rcond_min: 0.05,
+            smoothing: SmoothingLength::default(),
+            viscosity: Some(Viscosity::default()),
+            time_step: TimeStepControl::default(),
+            skin: 0.15,
+            boundaries: Vec::new(),
+        }
+    }
+}
+
+impl GasConfig {
+    fn validate<const D: usize>(&self) -> Result<(), SphError> {
+        let param = |name, value: f64, ok: bool, expected| {
+            if ok && value.is_finite() {
+                Ok(())
+            } else {
+                Err(SphError::InvalidParameter {
+                    name,
+                    value,
+                    expected,
+                })
+            }
+        };
+        let ts = &self.time_step;
+        param(
+            "time_step.cfl",
+            ts.cfl,
+            ts.cfl > 0.0 && ts.cfl <= 1.0,
+            "a Courant number in (0, 1]",
+        )?;
+        param(
+            "time_step.force",
+            ts.force,
+            ts.force > 0.0,
+            "a coefficient > 0",
+        )?;
+        param(
+            "time_step.density",
+            ts.density,
+            ts.density > 0.0 && ts.density < 1.0,
+            "a fraction in (0, 1)",
+        )?;
+        param(
+            "time_step.max_growth",
+            ts.max_growth,
+            ts.max_growth >= 1.0,
+            "a factor >= 1",
+        )?;
+        if ts.dt_max.is_nan() || ts.dt_max <= 0.0 {
+            return Err(SphError::InvalidParameter {
+                name: "time_step.dt_max",
+                value: ts.dt_max,
+                expected: "a step > 0 (infinity for none)",
+            });
+        }
+        if let Some(dt) = ts.fixed {
+            param("time_step.fixed", dt, dt > 0.0, "a finite step > 0")?;
+        }
+        param(
+            "rcond_min",
+            self.rcond_min,
+            self.rcond_min >= 0.0 && self.rcond_min <= 1.0 / D as f64,
+            "a reciprocal condition number in [0, 1/D]",
+        )?;
+        if let SmoothingLength::Adaptive { eta } = self.smoothing {
+            param("smoothing.eta", eta, eta > 0.0, "a finite factor > 0")?;
+        }
+        if let Some(v) = self.viscosity {
+            param(
+                "viscosity.alpha",
+                v.alpha,
+                v.alpha >= 0.0,
+                "a coefficient >= 0",
+            )?;
+            param(
+                "viscosity.beta",
+                v.beta,
+                v.beta >= 0.0,
+                "a coefficient >= 0",
+            )?;
+            param(
+                "viscosity.epsilon",
+                v.epsilon,
+                v.epsilon > 0.0,
+                "a fraction of h > 0",
+            )?;
+        }
+        param(
+            "skin",
+            self.skin,
+            self.skin >= 0.0,
+            "a fraction of the support >= 0",
+        )?;
+        if self.boundaries.len() > D {
+            return Err(SphError::InvalidConfig {
+                what: "boundaries",
+                detail: format!(
+                    "{} given for {D} axes; expected at most one per axis",
+                    self.boundaries.len()
+                ),
+            });
+        }
+        for (k, b) in self.boundaries.iter().enumerate() {
+            b.validate(k)?;
+        }
+        Ok(())
+    }
+}
+
+/// The particles of a gas: positions, velocities, masses, densities, specific internal
+/// energies and smoothing lengths.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GasParticles<T: Real, const D: usize> {
+    /// Positions, m.
+    pub x: Vec<SVector<T, D>>,
+    /// Velocities, m/s.
+    pub v: Vec<SVector<T, D>>,
+    /// Masses, kg.
+    pub m: Vec<T>,
+    /// Densities, kg/m³.
+    pub rho: Vec<T>,
+    /// Specific internal energies, J/kg.
+    pub e: Vec<T>,
+    /// Smoothing lengths, m (recomputed from the density with adaptive smoothing).
+    pub h: Vec<T>,
+}
+
+impl<T: Real, const D: usize> GasParticles<T, D> {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Particles at rest at `x` with uniform density and energy, each of volume `spacing^D`,
+    /// with h = `eta` · spacing.
+    pub fn uniform(x: Vec<SVector<T, D>>, spacing: f64, rho: f64, e: f64, eta: f64) -> Self {
+        let n = x.len();
+        Self {
+            v: vec![SVector::zeros(); n],
+            m: vec![T::c(rho * spacing.powi(D as i32)); n],
+            rho: vec![T::c(rho); n],
+            e: vec![T::c(e); n],
+            h: vec![T::c(eta * spacing); n],
+            x,
+        }
+    }
+
+    fn validate(&self) -> Result<(), SphError> {
+        let n = self.len();
+        neighbors::check_positions(&self.x)?;
+        neighbors::check_len("velocities", n, self.v.len())?;
+        neighbors::check_len("masses", n, self.m.len())?;
+        neighbors::check_len("densities", n, self.rho.len())?;
+        neighbors::check_len("energies", n, self.e.len())?;
+        neighbors::check_len("smoothing lengths", n, self.h.len())?;
+        neighbors::check_positive("mass", &self.m)?;
+        neighbors::check_positive("smoothing length", &self.h)?;
+        for (i, v) in self.v.iter().enumerate() {
+            if let Some(k) = (0..D).find(|&k| !v[k].is_finite()) {
+                return Err(SphError::InvalidState {
+                    what: "velocity",
+                    index: i,
+                    value: v[k].to_f64(),
+                    expected: "finite components",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What [`GasSolver::diagnostics`] reports (sums in f64).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GasDiagnostics<const D: usize> {
+    /// Simulated time, s.
+    pub time: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// The last step, s.
+    pub dt: f64,
+    /// Σ ½ m |v|², J.
+    pub kinetic: f64,
+    /// Σ m e, J.
+    pub internal: f64,
+    /// kinetic + internal.
+    pub total: f64,
+    /// Σ m v, kg m/s.
+    pub momentum: [f64; D],
+    /// Σ m |v|, the scale against which momentum round-off is judged.
+    pub momentum_scale: f64,
+    /// Smallest density.
+    pub min_rho: f64,
+    /// Smallest specific internal energy.
+    pub min_e: f64,
+    /// Largest pressure.
+    pub max_p: f64,
+    /// Particles whose M fell back to the identity at the last evaluation.
+    pub fallback: usize,
+    /// Neighbour-list rebuilds so far.
+    pub rebuilds: u64,
+    /// Ghost particles of the current list.
+    pub ghosts: usize,
+    /// Directed pairs visited by the last rate evaluation (list entries of real particles).
+    pub pairs: usize,
+}
+
+/// A neighbour's data, packed for the pair loops.
+#[derive(Clone, Copy, Debug)]
+struct Nb<T: Real, const D: usize> {
+    x: SVector<T, D>,
+    v: SVector<T, D>,
+    m: T,
+    vol: T,
+    rho: T,
+    h: T,
+    pr: T,
+    c: T,
+}
+
+impl<T: Real, const D: usize> Default for Nb<T, D> {
+    fn default() -> Self {
+        Self {
+            x: SVector::zeros(),
+            v: SVector::zeros(),
+            m: T::zero(),
+            vol: T::zero(),
+            rho: T::one(),
+            h: T::one(),
+            pr: T::zero(),
+            c: T::zero(),
+        }
+    }
+}
+
+/// The rates of one particle.
+#[derive(Clone, Copy, Debug)]
+struct Rate<T: Real, const D: usize> {
+    drho: T,
+    acc: SVector<T, D>,
+    de: T,
+    /// max over approaching neighbours of |μ| (for the CFL vote).
+    mu: T,
+}
+
+impl<T: Real, const D: usize> Default for Rate<T, D> {
+    fn default() -> Self {
+        Self {
+            drho: T::zero(),
+            acc: SVector::zeros(),
+            de: T::zero(),
+            mu: T::zero(),
+        }
+    }
+}
+
+/// Parallel chunk length: large enough to amortise scheduling.
+const MIN_LEN: usize = 256;
+
+/// The SPH gas solver: particles, equation of state, kernel, boundaries and time integration.
+///
+/// ```
+/// use neighbors::lattice;
+/// use sph_core::gas::{GasConfig, GasParticles, GasSolver};
+/// use sph_core::{CubicSpline, IdealGas};
+/// // A 2D square of gas at rest, expanding into vacuum.
+/// let x = lattice::cell_centred::<f64, 2>([12, 12], 0.1, [0.0; 2]);
+/// let gas = GasParticles::uniform(x, 0.1, 1.0, 2.5, 1.2);
+/// let eos = IdealGas::new(1.4).unwrap();
+/// let mut s = GasSolver::new(CubicSpline, eos, gas, GasConfig::default()).unwrap();
+/// let e0 = s.diagnostics().total;
+/// for _ in 0..50 {
+///     s.step().unwrap();
+/// }
+/// let d = s.diagnostics();
+/// assert!(d.kinetic > 0.0);
+/// assert!(((d.total - e0) / e0).abs() < 1e-3);
+/// assert!(d.momentum.iter().all(|p| p.abs() < 1e-12 * d.momentum_scale));
+/// ```
+pub struct GasSolver<T: Real, const D: usize, K, E> {
+    kernel: K,
+    eos: E,
+    cfg: GasConfig,
+    boundaries: Vec<Boundary>,
+    state: GasParticles<T, D>,
+    p: Vec<T>,
+    c: Vec<T>,
+    rates: Vec<Rate<T, D>>,
+    v_half: Vec<SVector<T, D>>,
+    rho_half: Vec<T>,
+    e_half: Vec<T>,
+    nb: Vec<Nb<T, D>>,
+    m_inv: Vec<SMatrix<T, D, D>>,
+    q: Vec<SMatrix<T, D, D>>,
+    fallback: Vec<bool>,
+    search: CellList<T, D>,
+    list: NeighborList,
+    ghosts: Ghosts<T, D>,
+    ext_x: Vec<SVector<T, D>>,
+    radii: Vec<T>,
+    x_built: Vec<SVector<T, D>>,
+    h_built: Vec<T>,
+    needs_rebuild: bool,
+    burn: Option<BurnState<T>>,
+    time: f64,
+    step: u64,
+    dt: f64,
+    rebuilds: u64,
+}
+
+impl<T: Real, const D: usize, K: Kernel<T, D>, E: EquationOfState<T>> GasSolver<T, D, K, E>
+where
+    Dim<D>: DimOps<D>,
+{
+    /// A solver for `particles`; checks every input and evaluates the initial rates.
+    pub fn new(
+        kernel: K,
+        eos: E,
+        particles: GasParticles<T, D>,
+        config: GasConfig,
+    ) -> Result<Self, SphError> {
+        Self::build(kernel, eos, particles, config, None)
+    }
+
+    /// A solver whose pressure follows a programmed burn (see [`ProgrammedBurn`]).
+    pub fn with_burn(
+        kernel: K,
+        eos: E,
+        particles: GasParticles<T, D>,
+        config: GasConfig,
+        burn: ProgrammedBurn,
+    ) -> Result<Self, SphError> {
+        Self::build(kernel, eos, particles, config, Some(burn))
+    }
+
+    fn build(
+        kernel: K,
+        eos: E,
+        particles: GasParticles<T, D>,
+        config: GasConfig,
+        burn: Option<ProgrammedBurn>,
+    ) -> Result<Self, SphError> {
+        config.validate::<D>()?;
+        particles.validate()?;
+        for i in 0..particles.len() {
+            eos.check_state(i, particles.rho[i], particles.e[i])?;
+        }
+        let n = particles.len();
+        let mut boundaries = config.boundaries.clone();
+        boundaries.resize(D, Boundary::Free);
+        for (k, b) in boundaries.iter().enumerate() {
+            if let Boundary::Wall { lo, hi } = *b {
+                for (i, x) in particles.x.iter().enumerate() {
+                    let xk = x[k].to_f64();
+                    if lo.is_some_and(|w| xk < w) || hi.is_some_and(|w| xk > w) {
+                        return Err(SphError::InvalidConfig {
+                            what: "boundaries",
+                            detail: format!(
+                                "particle {i} at {xk} is outside the walls of axis {k}; expected \
+                                 every particle between its walls"
+                            ),
+                        });
+                    }
+                }
+            }
+        }
+        let burn = match burn {
+            Some(b) => Some(BurnState::new(b, &particles.x, &particles.rho)?),
+            None => None,
+        };
+        let mut s = Self {
+            kernel,
+            eos,
+            cfg: config,
+            boundaries,
+            p: vec![T::zero(); n],
+            c: vec![T::zero(); n],
+            rates: vec![Rate::default(); n],
+            v_half: particles.v.clone(),
+            rho_half: particles.rho.clone(),
+            e_half: particles.e.clone(),
+            nb: Vec::new(),
+            m_inv: vec![SMatrix::identity(); n],
+            q: Vec::new(),
+            fallback: vec![false; n],
+            search: CellList::new(),
+            list: NeighborList::new(),
+            ghosts: Ghosts::default(),
+            ext_x: Vec::new(),
+            radii: Vec::new(),
+            x_built: Vec::new(),
+            h_built: Vec::new(),
+            needs_rebuild: true,
+            burn,
+            time: 0.0,
+            step: 0,
+            dt: 0.0,
+            rebuilds: 0,
+            state: particles,
+        };
+        s.evaluate()?;
+        Ok(s)
+    }
+
+    /// The particles (positions, velocities, densities, energies, smoothing lengths).
+    pub fn particles(&self) -> &GasParticles<T, D> {
+        &self.state
+    }
+
+    /// Pressures at the last evaluation (burn fraction applied).
+    pub fn pressure(&self) -> &[T] {
+        &self.p
+    }
+
+    /// Sound speeds at the last evaluation.
+    pub fn sound_speed(&self) -> &[T] {
+        &self.c
+    }
+
+    /// Burn fractions, if there is a programmed burn.
+    pub fn burn_fraction(&self) -> Option<&[T]> {
+        self.burn.as_ref().map(|b| b.fraction.as_slice())
+    }
+
+    /// Dρ/Dt, Dv/Dt and De/Dt of particle `i` at the last evaluation.
+    pub fn rates_of(&self, i: usize) -> (T, SVector<T, D>, T) {
+        let r = &self.rates[i];
+        (r.drho, r.acc, r.de)
+    }
+
+    /// Which particles fell back to the standard gradient at the last evaluation.
+    pub fn fallback(&self) -> &[bool] {
+        &self.fallback
+    }
+
+    /// Simulated time.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &GasConfig {
+        &self.cfg
+    }
+
+    /// The current neighbour list (rows of real particles, then of ghosts).
+    pub fn neighbor_list(&self) -> &NeighborList {
+        &self.list
+    }
+
+    /// Energies, momentum and extremes of the current state.
+    pub fn diagnostics(&self) -> GasDiagnostics<D> {
+        let s = &self.state;
+        let mut d = GasDiagnostics {
+            time: self.time,
+            step: self.step,
+            dt: self.dt,
+            kinetic: 0.0,
+            internal: 0.0,
+            total: 0.0,
+            momentum: [0.0; D],
+            momentum_scale: 0.0,
+            min_rho: f64::INFINITY,
+            min_e: f64::INFINITY,
+            max_p: f64::NEG_INFINITY,
+            fallback: self.fallback.iter().filter(|&&f| f).count(),
+            rebuilds: self.rebuilds,
+            ghosts: self.ghosts.len(),
+            pairs: self.list.offsets()[s.len()],
+        };
+        for i in 0..s.len() {
+            let m = s.m[i].to_f64();
+            let mut v2 = 0.0;
+            for k in 0..D {
+                let vk = s.v[i][k].to_f64();
+                v2 += vk * vk;
+                d.momentum[k] += m * vk;
+            }
+            d.kinetic += 0.5 * m * v2;
+            d.momentum_scale += m * v2.sqrt();
+            d.internal += m * s.e[i].to_f64();
+            d.min_rho = d.min_rho.min(s.rho[i].to_f64());
+            d.min_e = d.min_e.min(s.e[i].to_f64());
+            d.max_p = d.max_p.max(self.p[i].to_f64());
+        }
+        d.total = d.kinetic + d.internal;
+        d
+    }
+
+    /// Re-evaluates p, c and the rates at the current state (after a step they were evaluated
+    /// at the predicted state of the kick–drift–kick scheme). For checks of the semi-discrete
+    /// equations; a run never needs it.
+    pub fn evaluate_rates(&mut self) -> Result<(), SphError> {
+        self.evaluate()
+    }
+
+    /// The step the controller would take now.
+    pub fn stable_dt(&self) -> f64 {
+        let ts = &self.cfg.time_step;
+        if let Some(dt) = ts.fixed {
+            return dt;
+        }
+        let (alpha, beta) = self.cfg.viscosity.map_or((0.0, 0.0), |v| (v.alpha, v.beta));
+        let s = &self.state;
+        let vote = (0..s.len())
+            .into_par_iter()
+            .with_min_len(MIN_LEN)
+            .map(|i| {
+                let h = s.h[i].to_f64();
+                let c = self.c[i].to_f64();
+                let r = &self.rates[i];
+                let mu = r.mu.to_f64();
+                let signal = c + 1.2 * (alpha * c + beta * mu);
+                let mut dt = if signal > 0.0 {
+                    ts.cfl * h / signal
+                } else {
+                    f64::INFINITY
+                };
+                let a = r.acc.norm().to_f64();
+                if a > 0.0 {
+                    dt = dt.min(ts.force * (h / a).sqrt());
+                }
+                let drho = r.drho.to_f64().abs();
+                if drho > 0.0 {
+                    dt = dt.min(ts.density * s.rho[i].to_f64() / drho);
+                }
+                dt
+            })
+            .reduce(|| f64::INFINITY, f64::min);
+        let mut dt = vote.min(ts.dt_max);
+        if self.dt > 0.0 {
+            dt = dt.min(ts.max_growth * self.dt);
+        }
+        dt
+    }
+
+    /// One step with the controller's Δt.
+    pub fn step(&mut self) -> Result<f64, SphError> {
+        let dt = self.stable_dt();
+        self.step_with(dt)
+    }
+
+    /// Advances to `t_end` (the last step shortened to land on it); returns the steps taken.
+    pub fn advance_to(&mut self, t_end: f64) -> Result<u64, SphError> {
+        let mut n = 0;
+        while self.time < t_end * (1.0 - 1e-12) {
+            let dt = self.stable_dt().min(t_end - self.time);
+            self.step_with(dt)?;
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// One kick–drift–kick step of length `dt`.
+    pub fn step_with(&mut self, dt: f64) -> Result<f64, SphError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(SphError::InvalidParameter {
+                name: "dt",
+                value: dt,
+                expected: "a finite step > 0 (the sound speed or the rates may have vanished)",
+            });
+        }
+        let half = T::c(0.5 * dt);
+        let full = T::c(dt);
+        let summation = self.cfg.density == DensityForm::Summation;
+        {
+            let st = &mut self.state;
+            let rates = &self.rates;
+            // Kick to the half step, drift, and predict the end-of-step values for the rates.
+            (
+                st.x.par_iter_mut(),
+                st.v.par_iter_mut(),
+                st.rho.par_iter_mut(),
+                st.e.par_iter_mut(),
+                self.v_half.par_iter_mut(),
+                self.rho_half.par_iter_mut(),
+                self.e_half.par_iter_mut(),
+                rates.par_iter(),
+            )
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .for_each(|(x, v, rho, e, vh, rh, eh, r)| {
+                    *vh = *v + r.acc * half;
+                    *x += *vh * full;
+                    *v = *vh + r.acc * half;
+                    if !summation {
+                        *rh = advance(*rho, r.drho, half);
+                        *rho = advance(*rh, r.drho, half);
+                    }
+                    *eh = advance(*e, r.de, half);
+                    *e = advance(*eh, r.de, half);
+                });
+            boundary::enforce(
+                &mut st.x,
+                &mut st.v,
+                &mut self.v_half,
+                &self.boundaries,
+                false,
+            );
+        }
+        self.time += dt;
+        self.step += 1;
+        self.dt = dt;
+        self.evaluate()?;
+        let st = &mut self.state;
+        (
+            st.v.par_iter_mut(),
+            st.rho.par_iter_mut(),
+            st.e.par_iter_mut(),
+            self.v_half.par_iter(),
+            self.rho_half.par_iter(),
+            self.e_half.par_iter(),
+            self.rates.par_iter(),
+        )
+            .into_par_iter()
+            .with_min_len(MIN_LEN)
+            .for_each(|(v, rho, e, vh, rh, eh, r)| {
+                *v = *vh + r.acc * half;
+                if !summation {
+                    *rho = advance(*rh, r.drho, half);
+                }
+                *e = advance(*eh, r.de, half);
+            });
+        Ok(dt)
+    }
+
+    /// Whether the neighbour list must be rebuilt before the next evaluation.
+    fn list_is_stale(&self) -> bool {
+        if self.needs_rebuild || self.x_built.len() != self.state.len() {
+            return true;
+        }
+        let kappa = self.kernel.support_factor();
+        let half_skin = T::c(0.5 * self.cfg.skin) * kappa;
+        let s = &self.state;
+        (0..s.len()).into_par_iter().with_min_len(MIN_LEN).any(|i| {
+            let d = (s.x[i] - self.x_built[i]).norm();
+            let grow = (s.h[i] - self.h_built[i]).max(T::zero()) * kappa;
+            d + grow > half_skin * self.h_built[i]
+        })
+    }
+
+    fn rebuild(&mut self) -> Result<(), SphError> {
+        let n = self.state.len();
+        boundary::enforce(
+            &mut self.state.x,
+            &mut self.state.v,
+            &mut self.v_half,
+            &self.boundaries,
+            true,
+        );
+        let kappa = self.kernel.support_factor();
+        let grow = T::one() + T::c(self.cfg.skin);
+        let h = &self.state.h;
+        let uniform = h.iter().all(|&hi| hi == h[0]);
+        let band = h.iter().fold(T::zero(), |a, &b| a.max(b)) * kappa * grow;
+        self.ghosts
+            .build(&self.state.x, &self.boundaries, band.to_f64())?;
+        let g = self.ghosts.len();
+        self.ext_x.clear();
+        self.ext_x.extend_from_slice(&self.state.x);
+        for k in 0..g {
+            let p = self.ghosts.position(k, &self.state.x);
+            self.ext_x.push(p);
+        }
+        if uniform {
+            self.search.find_into(
+                &self.ext_x,
+                Radius::Uniform(band),
+                SearchMode::Gather,
+                &mut self.list,
+            )?;
+        } else {
+            self.radii.clear();
+            self.radii.extend(h.iter().map(|&hi| hi * kappa * grow));
+            for k in 0..g {
+                let r = self.radii[self.ghosts.src[k] as usize];
+                self.radii.push(r);
+            }
+            self.search.find_into(
+                &self.ext_x,
+                Radius::PerParticle(&self.radii),
+                SearchMode::Symmetric,
+                &mut self.list,
+            )?;
+        }
+        self.x_built.clear();
+        self.x_built.extend_from_slice(&self.state.x);
+        self.h_built.clear();
+        self.h_built.extend_from_slice(&self.state.h);
+        self.nb.resize(n + g, Nb::default());
+        self.q.resize(n + g, SMatrix::identity());
+        self.needs_rebuild = false;
+        self.rebuilds += 1;
+        Ok(())
+    }
+
+    /// Fills the packed neighbour data of the ghosts from their sources.
+    fn fill_ghosts(&mut self) {
+        let n = self.state.len();
+        let (real, ghost) = self.nb.split_at_mut(n);
+        let gh = &self.ghosts;
+        let x = &self.state.x;
+        ghost
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(MIN_LEN)
+            .for_each(|(k, g)| {
+                let src = &real[gh.src[k] as usize];
+                *g = Nb {
+                    x: gh.position(k, x),
+                    v: gh.vector(k, &src.v),
+                    ..*src
+                };
+            });
+    }
+
+    /// Evaluates p, c and the rates at the current state.
+    fn evaluate(&mut self) -> Result<(), SphError> {
+        let n = self.state.len();
+        // 1. Smoothing lengths from the density.
+        if let SmoothingLength::Adaptive { eta } = self.cfg.smoothing {
+            let eta = T::c(eta);
+            let inv_d = T::c(1.0 / D as f64);
+            let st = &mut self.state;
+            (st.h.par_iter_mut(), st.m.par_iter(), st.rho.par_iter())
+                .into_par_iter()
+                .with_min_len(MIN_LEN)
+                .for_each(|(h, &m, &rho)| *h = eta * (m / rho).powf(inv_d));
+        }
+        // 2. Neighbours.
+        if self.list_is_stale() {
+            self.rebuild()?;
+        }
+        // 3. Geometry of the packed neighbour data.
+        {
+            let st = &self.state;
+            self.nb[..n]
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(MIN_LEN)
+                .for_each(|(i, b)| {
+                    b.x = st.x[i];
+                    b.v = st.v[i];
+                    b.m = st.m[i];
+                    b.h = st.h[i];
+                });
+        }
+        // 4. Summation density.
+        if self.cfg.density == DensityForm::Summation {
+            self.fill_ghosts();
+            let (nb, list, kernel) = (&self.nb, &self.list, &self.kernel);
+            self.state
+                .rho
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(MIN_LEN)
+                .for_each(|(a, rho)| {
+                    let na = &nb[a];
+                    let mut s = na.m * kernel.w(T::zero(), na.h);
+                    for &j in list.neighbors(a) {
+                        let b = &nb[j as usize];
+                        s += b.m * kernel.w((na.x - b.x).norm(), na.h);
+                    }
+                    *rho = s;
+                });
+        }
+        // 5. Burn fraction, equation of state.
+        if let Some(b) = &mut self.burn {
+            b.update(self.time, &self.state.rho);
+        }
+        {
+            let st = &self.state;
+            let eos = &self.eos;
+            let burn = self.burn.as_ref().map(|b| b.fraction.as_slice());
+            (self.p.par_iter_mut(), self.c.par_iter_mut())
+                .into_par_iter()
+                .enumerate()
+                .with_min_len(MIN_LEN)
+                .for_each(|(i, (p, c))| {
+                    let (pi, c2) = eos.pressure_and_sound_speed2(st.rho[i], st.e[i]);
+                    *p = match burn {
+                        Some(f) => f[i] * pi,
+                        None => pi,
+                    };
+                    // A NaN c² stays NaN and is reported below.
+                    *c = if c2 >= T::zero() {
+                        c2.sqrt()
+                    } else {
+                        -T::one()
+                    };
+                });
+            if let Some(i) = self
+                .c
+                .par_iter()
+                .position_first(|c| !(*c >= T::zero() && c.is_finite()))
+            {
+                let (rho, e) = (st.rho[i], st.e[i]);
+                if !(rho.is_finite() && rho > T::zero()) {
+                    return Err(SphError::NonFinite {
+                        field: "density",
+                        index: i,
+                        step: self.step,
+                        time: self.time,
+                    });
+                }
+                if !e.is_finite() {
+                    return Err(SphError::NonFinite {
+                        field: "specific internal energy",
+                        index: i,
+                        step: self.step,
+                        time: self.time,
+                    });
+                }
+                return Err(SphError::NonPhysicalSoundSpeed {
+                    eos: self.eos.name(),
+                    params: self.eos.describe(),
+                    index: i,
+                    rho: rho.to_f64(),
+                    e: e.to_f64(),
+                    c2: self.eos.sound_speed2(rho, e).to_f64(),
+                });
+            }
+        }
+        {
+            let st = &self.state;
+            let (p, c) = (&self.p, &self.c);
+            self.nb[..n]
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(MIN_LEN)
+                .for_each(|(i, b)| {
+                    let rho = st.rho[i];
+                    b.rho = rho;
+                    b.vol = b.m / rho;
+                    b.pr = p[i] / (rho * rho);
+                    b.c = c[i];
+                });
+        }
+        self.fill_ghosts();
+        // 6. Correction matrices.
+        let corrected = self.cfg.gradient == GradientForm::Corrected;
+        if corrected {
+            self.corrections();
+        }
+        // 7. Rates.
+        let var_h = !matches!(self.cfg.smoothing, SmoothingLength::Fixed)
+            || self.state.h.iter().any(|&h| h != self.state.h[0]);
+        let visc = self.cfg.viscosity.is_some();
+        match (corrected, var_h, visc) {
+            (true, true, true) => self.rates_pass::<true, true, true>(),
+            (true, true, false) => self.rates_pass::<true, true, false>(),
+            (true, false, true) => self.rates_pass::<true, false, true>(),
+            (true, false, false) => self.rates_pass::<true, false, false>(),
+            (false, true, true) => self.rates_pass::<false, true, true>(),
+            (false, true, false) => self.rates_pass::<false, true, false>(),
+            (false, false, true) => self.rates_pass::<false, false, true>(),
+            (false, false, false) => self.rates_pass::<false, false, false>(),
+        }
+        if let Some(i) = self.rates.par_iter().position_first(|r| {
+            !(r.drho.is_finite() && r.de.is_finite() && r.acc.iter().all(|a| a.is_finite()))
+        }) {
+            return Err(SphError::NonFinite {
+                field: "rates (acceleration, density or energy rate)",
+                index: i,
+                step: self.step,
+                time: self.time,
+            });
+        }
+        Ok(())
+    }
+
+    /// M_A (Eq. 29) = −Σ_B V_B (W′/r)(h_A) x_AB ⊗ x_AB, its inverse with the fallback, and
+    /// q_A = P_A M_A⁻¹ for the neighbours' terms.
+    fn corrections(&mut self) {
+        let n = self.state.len();
+        let (nb, list, kernel) = (&self.nb, &self.list, &self.kernel);
+        let rcond_min = T::c(self.cfg.rcond_min);
+        let (real_q, ghost_q) = self.q.split_at_mut(n);
+        (
+            self.m_inv.par_iter_mut(),
+            real_q.par_iter_mut(),
+            self.fallback.par_iter_mut(),
+        )
+            .into_par_iter()
+            .enumerate()
+            .with_min_len(MIN_LEN)
+            .for_each(|(a, (minv, q, fb))| {
+                let na = &nb[a];
+                let support2 = {
+                    let s = kernel.support_radius(na.h);
+                    s * s
+                };
+                let mut m = SMatrix::<T, D, D>::zeros();
+                for &j in list.neighbors(a) {
+                    let b = &nb[j as usize];
+                    let x_ab = na.x - b.x;
+                    let r2 = x_ab.norm_squared();
+                    if r2 >= support2 {
+                        continue;
+                    }
+                    let f = kernel.dw_dr_over_r(r2.sqrt(), na.h) * b.vol;
+                    let y = x_ab * f;
+                    m -= y * x_ab.transpose();
+                }
+                let inv = match Dim::<D>::inverse(&m) {
+                    Some(inv) if rcond(&m) >= rcond_min => Some(inv),
+                    _ => None,
+                };
+                *fb = inv.is_none();
+                *minv = inv.unwrap_or_else(SMatrix::identity);
+                *q = *minv * na.pr;
+            });
+        let gh = &self.ghosts;
+        ghost_q
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(MIN_LEN)
+            .for_each(|(k, q)| *q = gh.tensor(k, &real_q[gh.src[k] as usize]));
+    }
+
+    fn rates_pass<const CORR: bool, const VARH: bool, const VISC: bool>(&mut self) {
+        let (nb, q, list, kernel) = (&self.nb, &self.q, &self.list, &self.kernel);
+        let m_inv = &self.m_inv;
+        let (alpha, beta, eps) = self
+            .cfg
+            .viscosity
+            .map_or((T::zero(), T::zero(), T::zero()), |v| {
+                (T::c(v.alpha), T::c(v.beta), T::c(v.epsilon))
+            });
+        let eps2 = eps * eps;
+        let half = T::c(0.5);
+        self.rates
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(MIN_LEN)
+            .for_each(|(a, out)| {
+                let na = &nb[a];
+                let sa = kernel.support_radius(na.h);
+                let mut g_mat = SMatrix::<T, D, D>::zeros();
+                let mut drho = T::zero();
+                let mut s = SVector::<T, D>::zeros();
+                let mut fb = SVector::<T, D>::zeros();
+                let mut heat = T::zero();
+                let mut mu_max = T::zero();
+                for &j in list.neighbors(a) {
+                    let j = j as usize;
+                    let b = &nb[j];
+                    let x_ab = na.x - b.x;
+                    let r2 = x_ab.norm_squared();
+                    let reach = if VARH {
+                        sa.max(kernel.support_radius(b.h))
+                    } else {
+                        sa
+                    };
+                    if r2 >= reach * reach {
+                        continue;
+                    }
+                    let r = r2.sqrt();
+                    let g_a = x_ab * kernel.dw_dr_over_r(r, na.h);
+                    let g_b = if VARH {
+                        x_ab * (-kernel.dw_dr_over_r(r, b.h))
+                    } else {
+                        -g_a
+                    };
+                    let v_ab = na.v - b.v;
+                    let w = g_a * b.m;
+                    if CORR {
+                        g_mat += v_ab * w.transpose();
+                        fb += (q[j] * g_b) * b.m;
+                    } else {
+                        drho += v_ab.dot(&w);
+                        fb += g_b * (b.m * b.pr);
+                    }
+                    s += w;
+                    if VISC {
+                        let vx = v_ab.dot(&x_ab);
+                        if vx < T::zero() {
+                            let hbar = half * (na.h + b.h);
+                            // μ with v_AB = v_B − v_A, x_AB = x_B − x_A: the same product.
+                            let mu = hbar * vx / (r2 + eps2 * hbar * hbar);
+                            let cbar = half * (na.c + b.c);
+                            let rhobar = half * (na.rho + b.rho);
+                            let pi = (-alpha * cbar * mu + beta * mu * mu) / rhobar;
+                            let gbar = (g_a - g_b) * half;
+                            fb -= gbar * (b.m * pi);
+                            heat += half * b.m * pi * v_ab.dot(&gbar);
+                            mu_max = mu_max.max(-mu);
+                        }
+                    }
+                }
+                if CORR {
+                    drho = m_inv[a].component_mul(&g_mat).sum();
+                    out.acc = fb - q[a] * s;
+                } else {
+                    out.acc = fb - s * na.pr;
+                }
+                out.drho = drho;
+                out.de = na.pr * drho + heat;
+                out.mu = mu_max;
+            });
+    }
+}
+
+/// q + Δt q̇, except where that would remove more than half of q: there
+/// q · ½ exp(1 − 2x) with x = −Δt q̇/q, which continues q (1 − x) with the same value and slope
+/// at x = ½ and stays positive for any step (a positivity guard for near-vacuum particles and
+/// strong rarefactions; the time-step votes keep x ≤ 0.1 in ordinary steps, where the update is
+/// the plain second-order one).
+#[inline(always)]
+fn advance<T: Real>(q: T, rate: T, dt: T) -> T {
+    let dq = rate * dt;
+    let half = T::c(0.5);
+    if dq >= -half * q {
+        q + dq
+    } else {
+        let x = -dq / q;
+        q * half * (T::one() - x - x).exp()
+    }
+}
