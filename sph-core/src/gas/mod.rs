@@ -620,6 +620,12 @@ where
         (r.drho, r.acc, r.de)
     }
 
+    /// M⁻¹ of every particle at the last evaluation (the identity where the fallback applied,
+    /// and for standard gradients).
+    pub fn correction_inverses(&self) -> &[SMatrix<T, D, D>] {
+        &self.m_inv
+    }
+
     /// Which particles fell back to the standard gradient at the last evaluation.
     pub fn fallback(&self) -> &[bool] {
         &self.fallback

@@ -1,0 +1,20 @@
+//! # pdsph-apps
+//!
+//! The example drivers of the paper's physics, as library functions that take a configuration
+//! struct holding every physical and numerical parameter (the defaults are the issues'
+//! defaults), so that a scene file can fill them; the binaries in `src/bin/` are thin wrappers
+//! that take `--out DIR` and a few flags.
+//!
+//! - [`shock_tube`]: a 1D Riemann problem with any left/right states and either EOS, compared
+//!   with the exact solution for the ideal gas (Sod by default), at several resolutions.
+//! - [`tnt_slab`]: the 1D TNT slab after Liu & Liu: constant-volume detonation and a programmed
+//!   burn, with probe pressure histories against the CJ pressure.
+//! - [`gas_ball`]: a 3D sphere of TNT products expanding into vacuum (JWL and ideal gas):
+//!   energy and momentum conservation and the sphericity of the front.
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod common;
+pub mod gas_ball;
+pub mod shock_tube;
+pub mod tnt_slab;
