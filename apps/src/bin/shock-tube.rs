@@ -8,10 +8,10 @@
 use pdsph_apps::cli::Args;
 use pdsph_apps::common::Precision;
 use pdsph_apps::shock_tube::{ShockTubeConfig, observed_orders, run};
-use sph_core::gas::GradientForm;
+use sph_core::gas::{DensityForm, GradientForm, PressureForm};
 use std::process::ExitCode;
 
-const USAGE: &str = "shock-tube [--out DIR] [--n N1,N2,..] [--f32] [--kernel cubic-spline|wendland-c2|gaussian] [--standard] [--t-end T]
+const USAGE: &str = "shock-tube [--out DIR] [--n N1,N2,..] [--f32] [--kernel cubic-spline|wendland-c2|gaussian] [--standard] [--volume] [--continuity] [--t-end T]
 Sod's shock tube against the exact Riemann solution (defaults: 400,800,1600 particles, f64, cubic spline, corrected gradients).";
 
 fn main() -> ExitCode {
@@ -35,7 +35,7 @@ fn main_inner() -> Result<bool, String> {
         "shock-tube",
         USAGE,
         &["--n", "--kernel", "--t-end"],
-        &["--f32", "--standard"],
+        &["--f32", "--standard", "--volume", "--continuity"],
     )?;
     let mut cfg = ShockTubeConfig::default();
     if let Some(n) = args.list("--n")? {
@@ -49,6 +49,12 @@ fn main_inner() -> Result<bool, String> {
     }
     if args.has("--f32") {
         cfg.precision = Precision::F32;
+    }
+    if args.has("--volume") {
+        cfg.solver.form = PressureForm::Volume;
+    }
+    if args.has("--continuity") {
+        cfg.solver.density = DensityForm::Continuity;
     }
     if args.has("--standard") {
         cfg.solver.gradient = GradientForm::Standard;

@@ -25,9 +25,14 @@
 //! ½ Π (v_A − v_B)·ḡ non-negative (a corrected direction can make it negative).
 //!
 //! Where M_A is ill-conditioned (reciprocal condition number, Frobenius norm, below
-//! `rcond_min`: free-surface corners, an isolated particle, a line of particles in 2D), the
-//! particle falls back to C_A = I: still conservative (the pair form does not need C_A = C_B),
-//! only first-order inconsistent there. The number of such particles is reported.
+//! `rcond_min`: free-surface corners, a line of particles in 2D) or too small (‖M⁻¹‖_F above
+//! √D / `m_min`, i.e. for an isotropic M = λI, λ < `m_min`: a particle that has lost most of
+//! its neighbours, as at the edge of a gas expanding into vacuum — in 1D the only test that
+//! can fail, since a 1 × 1 matrix is perfectly conditioned), the particle falls back to
+//! C_A = I: still conservative (the pair form does not need C_A = C_B), only first-order
+//! inconsistent there. Without the second test an isotropically deficient M ≈ 0.01 I passes
+//! the conditioning test and multiplies that particle's velocity divergence by 100 (measured:
+//! edge densities of 1e-17 kg/m³ in the gas ball). The number of such particles is reported.
 //!
 //! Time integration: kick–drift–kick leapfrog with one rate evaluation per step (the rates at
 //! the end of a step are those at the start of the next). ρ and e are advanced additively,
@@ -45,6 +50,7 @@
 
 mod boundary;
 mod burn;
+mod pairs;
 
 pub use boundary::Boundary;
 pub use burn::{Initiation, ProgrammedBurn};
@@ -56,6 +62,7 @@ use nalgebra::{SMatrix, SVector};
 use neighbors::{
     CellList, Dim, DimOps, NeighborList, NeighborSearch, Radius, Real, SearchMode, rcond,
 };
+use pairs::Pairs;
 use rayon::prelude::*;
 
 /// How density is obtained.
@@ -80,6 +87,23 @@ pub enum GradientForm {
     /// M⁻¹ ∇W (Eqs. 28–30), each particle's own M on its own terms: the paper's form.
     #[default]
     Corrected,
+}
+
+/// How the pressure terms are weighted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum PressureForm {
+    /// Mass weights, the form of PAPER-NOTES and Eqs. (31)–(33): Dρ_A/Dt = Σ m_B (…),
+    /// Dv_A/Dt = −Σ m_B [P_A C_A g_A − P_B C_B g′_B], P = p/ρ².
+    #[default]
+    Mass,
+    /// Volume weights, the stress divergence of Eq. (43) divided by ρ_A:
+    /// Dρ_A/Dt = ρ_A Σ V_B (v_A − v_B)·C_A g_A, Dv_A/Dt = −(1/ρ_A) Σ V_B [p_A C_A g_A −
+    /// p_B C_B g′_B], De_A/Dt = (p_A/ρ_A²) Dρ_A/Dt. Conserves the same way; the relative
+    /// density rate is −∇·v whatever a particle's own density, which keeps near-vacuum
+    /// particles consistent.
+    Volume,
 }
 
 /// How smoothing lengths evolve.
@@ -167,10 +191,21 @@ pub struct GasConfig {
     pub density: DensityForm,
     /// Standard or corrected gradients.
     pub gradient: GradientForm,
+    /// Mass or volume weights of the pressure terms.
+    pub form: PressureForm,
     /// Below this reciprocal condition number of M the particle uses the standard gradient.
     pub rcond_min: f64,
+    /// Below this size of M (‖M⁻¹‖_F > √D / m_min) the particle uses the standard gradient.
+    pub m_min: f64,
     /// Fixed or adaptive smoothing lengths.
     pub smoothing: SmoothingLength,
+    /// Adaptive smoothing lengths stop growing at this multiple of each particle's initial h.
+    /// Near vacuum (the edge of a gas expanding freely) h = η (m/ρ)^(1/D) grows without bound;
+    /// one particle of huge h makes the cell list's cells huge and every query scan the whole
+    /// set (measured: 773 pairs per particle and 80 ms per step for a 4,166-particle gas ball
+    /// after 2,000 steps without a cap). Particles at the cap lose neighbours as they fly off
+    /// and move ballistically, which is what near-vacuum gas does. `f64::INFINITY` for none.
+    pub h_max_factor: f64,
     /// Artificial viscosity, if any.
     pub viscosity: Option<Viscosity>,
     /// Time-step control.
@@ -186,8 +221,11 @@ impl Default for GasConfig {
         Self {
             density: DensityForm::Continuity,
             gradient: GradientForm::Corrected,
+            form: PressureForm::Mass,
             rcond_min: 0.05,
+            m_min: 0.25,
             smoothing: SmoothingLength::default(),
+            h_max_factor: 10.0,
             viscosity: Some(Viscosity::default()),
             time_step: TimeStepControl::default(),
             skin: 0.15,
@@ -249,6 +287,12 @@ impl GasConfig {
             self.rcond_min,
             self.rcond_min >= 0.0 && self.rcond_min <= 1.0 / D as f64,
             "a reciprocal condition number in [0, 1/D]",
+        )?;
+        param(
+            "m_min",
+            self.m_min,
+            self.m_min >= 0.0 && self.m_min < 1.0,
+            "a fraction of I in [0, 1)",
         )?;
         if let SmoothingLength::Adaptive { eta } = self.smoothing {
             param("smoothing.eta", eta, eta > 0.0, "a finite factor > 0")?;
@@ -387,6 +431,10 @@ pub struct GasDiagnostics<const D: usize> {
     pub min_e: f64,
     /// Largest pressure.
     pub max_p: f64,
+    /// Smallest smoothing length.
+    pub min_h: f64,
+    /// Largest smoothing length.
+    pub max_h: f64,
     /// Particles whose M fell back to the identity at the last evaluation.
     pub fallback: usize,
     /// Neighbour-list rebuilds so far.
@@ -487,11 +535,13 @@ pub struct GasSolver<T: Real, const D: usize, K, E> {
     fallback: Vec<bool>,
     search: CellList<T, D>,
     list: NeighborList,
+    pairs: Pairs,
     ghosts: Ghosts<T, D>,
     ext_x: Vec<SVector<T, D>>,
     radii: Vec<T>,
     x_built: Vec<SVector<T, D>>,
     h_built: Vec<T>,
+    h_cap: Vec<T>,
     needs_rebuild: bool,
     burn: Option<BurnState<T>>,
     time: f64,
@@ -560,6 +610,18 @@ where
             Some(b) => Some(BurnState::new(b, &particles.x, &particles.rho)?),
             None => None,
         };
+        let h_cap = match config.smoothing {
+            SmoothingLength::Adaptive { eta } => {
+                let inv_d = 1.0 / D as f64;
+                (0..n)
+                    .map(|i| {
+                        let h0 = eta * (particles.m[i] / particles.rho[i]).to_f64().powf(inv_d);
+                        T::c((h0 * config.h_max_factor).min(T::MAX.to_f64()))
+                    })
+                    .collect()
+            }
+            SmoothingLength::Fixed => Vec::new(),
+        };
         let mut s = Self {
             kernel,
             eos,
@@ -577,11 +639,13 @@ where
             fallback: vec![false; n],
             search: CellList::new(),
             list: NeighborList::new(),
+            pairs: Pairs::default(),
             ghosts: Ghosts::default(),
             ext_x: Vec::new(),
             radii: Vec::new(),
             x_built: Vec::new(),
             h_built: Vec::new(),
+            h_cap,
             needs_rebuild: true,
             burn,
             time: 0.0,
@@ -641,9 +705,10 @@ where
         &self.cfg
     }
 
-    /// The current neighbour list (rows of real particles, then of ghosts).
-    pub fn neighbor_list(&self) -> &NeighborList {
-        &self.list
+    /// The current neighbours of real particle `i` (indices ≥ the number of particles are
+    /// ghosts), ascending: every particle within κ h (1 + skin) of `i` by `i`'s or its own h.
+    pub fn neighbors_of(&self, i: usize) -> &[u32] {
+        self.pairs.neighbors(i)
     }
 
     /// Energies, momentum and extremes of the current state.
@@ -661,10 +726,12 @@ where
             min_rho: f64::INFINITY,
             min_e: f64::INFINITY,
             max_p: f64::NEG_INFINITY,
+            min_h: f64::INFINITY,
+            max_h: 0.0,
             fallback: self.fallback.iter().filter(|&&f| f).count(),
             rebuilds: self.rebuilds,
             ghosts: self.ghosts.len(),
-            pairs: self.list.offsets()[s.len()],
+            pairs: self.pairs.total(),
         };
         for i in 0..s.len() {
             let m = s.m[i].to_f64();
@@ -680,6 +747,8 @@ where
             d.min_rho = d.min_rho.min(s.rho[i].to_f64());
             d.min_e = d.min_e.min(s.e[i].to_f64());
             d.max_p = d.max_p.max(self.p[i].to_f64());
+            d.min_h = d.min_h.min(s.h[i].to_f64());
+            d.max_h = d.max_h.max(s.h[i].to_f64());
         }
         d.total = d.kinetic + d.internal;
         d
@@ -877,9 +946,14 @@ where
             self.search.find_into(
                 &self.ext_x,
                 Radius::PerParticle(&self.radii),
-                SearchMode::Symmetric,
+                SearchMode::Gather,
                 &mut self.list,
             )?;
+        }
+        if uniform {
+            self.pairs.copy_rows(&self.list, n);
+        } else {
+            self.pairs.symmetrise(&self.list, n);
         }
         self.x_built.clear();
         self.x_built.extend_from_slice(&self.state.x);
@@ -920,10 +994,15 @@ where
             let eta = T::c(eta);
             let inv_d = T::c(1.0 / D as f64);
             let st = &mut self.state;
-            (st.h.par_iter_mut(), st.m.par_iter(), st.rho.par_iter())
+            (
+                st.h.par_iter_mut(),
+                st.m.par_iter(),
+                st.rho.par_iter(),
+                self.h_cap.par_iter(),
+            )
                 .into_par_iter()
                 .with_min_len(MIN_LEN)
-                .for_each(|(h, &m, &rho)| *h = eta * (m / rho).powf(inv_d));
+                .for_each(|(h, &m, &rho, &cap)| *h = (eta * (m / rho).powf(inv_d)).min(cap));
         }
         // 2. Neighbours.
         if self.list_is_stale() {
@@ -946,7 +1025,7 @@ where
         // 4. Summation density.
         if self.cfg.density == DensityForm::Summation {
             self.fill_ghosts();
-            let (nb, list, kernel) = (&self.nb, &self.list, &self.kernel);
+            let (nb, list, kernel) = (&self.nb, &self.pairs, &self.kernel);
             self.state
                 .rho
                 .par_iter_mut()
@@ -1019,6 +1098,7 @@ where
                 });
             }
         }
+        let vol = self.cfg.form == PressureForm::Volume;
         {
             let st = &self.state;
             let (p, c) = (&self.p, &self.c);
@@ -1030,7 +1110,7 @@ where
                     let rho = st.rho[i];
                     b.rho = rho;
                     b.vol = b.m / rho;
-                    b.pr = p[i] / (rho * rho);
+                    b.pr = if vol { p[i] } else { p[i] / (rho * rho) };
                     b.c = c[i];
                 });
         }
@@ -1044,16 +1124,19 @@ where
         let var_h = !matches!(self.cfg.smoothing, SmoothingLength::Fixed)
             || self.state.h.iter().any(|&h| h != self.state.h[0]);
         let visc = self.cfg.viscosity.is_some();
-        match (corrected, var_h, visc) {
-            (true, true, true) => self.rates_pass::<true, true, true>(),
-            (true, true, false) => self.rates_pass::<true, true, false>(),
-            (true, false, true) => self.rates_pass::<true, false, true>(),
-            (true, false, false) => self.rates_pass::<true, false, false>(),
-            (false, true, true) => self.rates_pass::<false, true, true>(),
-            (false, true, false) => self.rates_pass::<false, true, false>(),
-            (false, false, true) => self.rates_pass::<false, false, true>(),
-            (false, false, false) => self.rates_pass::<false, false, false>(),
+        macro_rules! pass {
+            ($($c:literal $h:literal $v:literal $w:literal),*) => {
+                match (corrected, var_h, visc, vol) {
+                    $(($c, $h, $v, $w) => self.rates_pass::<$c, $h, $v, $w>(),)*
+                }
+            };
         }
+        pass!(
+            true true true true, true true true false, true true false true, true true false false,
+            true false true true, true false true false, true false false true, true false false false,
+            false true true true, false true true false, false true false true, false true false false,
+            false false true true, false false true false, false false false true, false false false false
+        );
         if let Some(i) = self.rates.par_iter().position_first(|r| {
             !(r.drho.is_finite() && r.de.is_finite() && r.acc.iter().all(|a| a.is_finite()))
         }) {
@@ -1071,8 +1154,13 @@ where
     /// q_A = P_A M_A⁻¹ for the neighbours' terms.
     fn corrections(&mut self) {
         let n = self.state.len();
-        let (nb, list, kernel) = (&self.nb, &self.list, &self.kernel);
+        let (nb, list, kernel) = (&self.nb, &self.pairs, &self.kernel);
         let rcond_min = T::c(self.cfg.rcond_min);
+        let inv_max = if self.cfg.m_min > 0.0 {
+            T::c((D as f64).sqrt() / self.cfg.m_min)
+        } else {
+            T::MAX
+        };
         let (real_q, ghost_q) = self.q.split_at_mut(n);
         (
             self.m_inv.par_iter_mut(),
@@ -1101,7 +1189,7 @@ where
                     m -= y * x_ab.transpose();
                 }
                 let inv = match Dim::<D>::inverse(&m) {
-                    Some(inv) if rcond(&m) >= rcond_min => Some(inv),
+                    Some(inv) if rcond(&m) >= rcond_min && inv.norm() <= inv_max => Some(inv),
                     _ => None,
                 };
                 *fb = inv.is_none();
@@ -1116,8 +1204,10 @@ where
             .for_each(|(k, q)| *q = gh.tensor(k, &real_q[gh.src[k] as usize]));
     }
 
-    fn rates_pass<const CORR: bool, const VARH: bool, const VISC: bool>(&mut self) {
-        let (nb, q, list, kernel) = (&self.nb, &self.q, &self.list, &self.kernel);
+    fn rates_pass<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
+        &mut self,
+    ) {
+        let (nb, q, list, kernel) = (&self.nb, &self.q, &self.pairs, &self.kernel);
         let m_inv = &self.m_inv;
         let (alpha, beta, eps) = self
             .cfg
@@ -1138,6 +1228,7 @@ where
                 let mut drho = T::zero();
                 let mut s = SVector::<T, D>::zeros();
                 let mut fb = SVector::<T, D>::zeros();
+                let mut fv = SVector::<T, D>::zeros();
                 let mut heat = T::zero();
                 let mut mu_max = T::zero();
                 for &j in list.neighbors(a) {
@@ -1161,13 +1252,14 @@ where
                         -g_a
                     };
                     let v_ab = na.v - b.v;
-                    let w = g_a * b.m;
+                    let wt = if VOL { b.vol } else { b.m };
+                    let w = g_a * wt;
                     if CORR {
                         g_mat += v_ab * w.transpose();
-                        fb += (q[j] * g_b) * b.m;
+                        fb += (q[j] * g_b) * wt;
                     } else {
                         drho += v_ab.dot(&w);
-                        fb += g_b * (b.m * b.pr);
+                        fb += g_b * (wt * b.pr);
                     }
                     s += w;
                     if VISC {
@@ -1180,20 +1272,28 @@ where
                             let rhobar = half * (na.rho + b.rho);
                             let pi = (-alpha * cbar * mu + beta * mu * mu) / rhobar;
                             let gbar = (g_a - g_b) * half;
-                            fb -= gbar * (b.m * pi);
+                            fv -= gbar * (b.m * pi);
                             heat += half * b.m * pi * v_ab.dot(&gbar);
                             mu_max = mu_max.max(-mu);
                         }
                     }
                 }
-                if CORR {
+                let press = if CORR {
                     drho = m_inv[a].component_mul(&g_mat).sum();
-                    out.acc = fb - q[a] * s;
+                    fb - q[a] * s
                 } else {
-                    out.acc = fb - s * na.pr;
+                    fb - s * na.pr
+                };
+                if VOL {
+                    // nb.pr holds p here: a = −(1/ρ_A) Σ V_B [...], Dρ/Dt = ρ_A Σ V_B (...).
+                    out.acc = press / na.rho + fv;
+                    drho *= na.rho;
+                    out.de = na.pr / (na.rho * na.rho) * drho + heat;
+                } else {
+                    out.acc = press + fv;
+                    out.de = na.pr * drho + heat;
                 }
                 out.drho = drho;
-                out.de = na.pr * drho + heat;
                 out.mu = mu_max;
             });
     }

@@ -1,0 +1,151 @@
+//! The solver's pair list: a gather list, made symmetric by adding its transpose.
+//!
+//! With one smoothing length per particle, the per-particle equations need B ∈ N(A) whenever
+//! B is within A's support *or* A within B's. The neighbour crate's symmetric mode queries
+//! every particle with the largest radius of all, so one particle of large h (at the edge of
+//! an expanding gas) makes every query scan a large ball; gathering each particle within its
+//! own radius and adding the transposed pairs costs O(pairs) instead.
+
+use neighbors::NeighborList;
+
+/// Compressed rows (sorted ascending) of the first `rows` particles.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Pairs {
+    offsets: Vec<usize>,
+    indices: Vec<u32>,
+    t_offsets: Vec<usize>,
+    t_indices: Vec<u32>,
+}
+
+impl Pairs {
+    /// Neighbours of particle `i`.
+    #[inline(always)]
+    pub fn neighbors(&self, i: usize) -> &[u32] {
+        &self.indices[self.offsets[i]..self.offsets[i + 1]]
+    }
+
+    /// Number of rows.
+    #[cfg(test)]
+    pub fn rows(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    /// Total entries of the rows.
+    pub fn total(&self) -> usize {
+        self.indices.len()
+    }
+
+    /// The first `rows` rows of a list that is already symmetric.
+    pub fn copy_rows(&mut self, list: &NeighborList, rows: usize) {
+        self.offsets.clear();
+        self.offsets.extend_from_slice(&list.offsets()[..=rows]);
+        self.indices.clear();
+        self.indices
+            .extend_from_slice(&list.indices()[..list.offsets()[rows]]);
+    }
+
+    /// The first `rows` rows of G ∪ Gᵀ for a gather list G (over `rows` or more particles).
+    pub fn symmetrise(&mut self, g: &NeighborList, rows: usize) {
+        // Transpose restricted to targets < rows; filled by ascending source, so sorted.
+        self.t_offsets.clear();
+        self.t_offsets.resize(rows + 1, 0);
+        for &j in g.indices() {
+            if (j as usize) < rows {
+                self.t_offsets[j as usize + 1] += 1;
+            }
+        }
+        for r in 0..rows {
+            self.t_offsets[r + 1] += self.t_offsets[r];
+        }
+        self.t_indices.clear();
+        self.t_indices.resize(self.t_offsets[rows], 0);
+        {
+            // Reuse `offsets` as the fill cursor.
+            self.offsets.clear();
+            self.offsets.extend_from_slice(&self.t_offsets[..rows]);
+            for i in 0..g.len() {
+                for &j in g.neighbors(i) {
+                    let j = j as usize;
+                    if j < rows {
+                        self.t_indices[self.offsets[j]] = i as u32;
+                        self.offsets[j] += 1;
+                    }
+                }
+            }
+        }
+        self.offsets.clear();
+        self.offsets.push(0);
+        self.indices.clear();
+        for r in 0..rows {
+            let a = g.neighbors(r);
+            let b = &self.t_indices[self.t_offsets[r]..self.t_offsets[r + 1]];
+            let (mut i, mut k) = (0, 0);
+            while i < a.len() || k < b.len() {
+                let next = match (a.get(i), b.get(k)) {
+                    (Some(&x), Some(&y)) if x == y => {
+                        i += 1;
+                        k += 1;
+                        x
+                    }
+                    (Some(&x), Some(&y)) if x < y => {
+                        i += 1;
+                        x
+                    }
+                    (Some(_), Some(&y)) => {
+                        k += 1;
+                        y
+                    }
+                    (Some(&x), None) => {
+                        i += 1;
+                        x
+                    }
+                    (None, Some(&y)) => {
+                        k += 1;
+                        y
+                    }
+                    (None, None) => unreachable!(),
+                };
+                self.indices.push(next);
+            }
+            self.offsets.push(self.indices.len());
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+    use neighbors::{BruteForce, NeighborSearch, Radius, SearchMode};
+
+    #[test]
+    fn symmetrised_gather_equals_the_symmetric_search() {
+        let mut s = 7u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let x: Vec<Vector2<f64>> = (0..300).map(|_| Vector2::new(rnd(), rnd())).collect();
+        let r: Vec<f64> = (0..300).map(|_| 0.02 + 0.1 * rnd()).collect();
+        let mut b = BruteForce::new();
+        let sym = b
+            .find(&x, Radius::PerParticle(&r), SearchMode::Symmetric)
+            .unwrap();
+        let gather = b
+            .find(&x, Radius::PerParticle(&r), SearchMode::Gather)
+            .unwrap();
+        let mut p = Pairs::default();
+        p.symmetrise(&gather, 300);
+        for i in 0..300 {
+            assert_eq!(p.neighbors(i), sym.neighbors(i), "row {i}");
+        }
+        // Only the first rows.
+        p.symmetrise(&gather, 100);
+        assert_eq!(p.rows(), 100);
+        for i in 0..100 {
+            assert_eq!(p.neighbors(i), sym.neighbors(i), "row {i}");
+        }
+    }
+}
