@@ -18,7 +18,7 @@ use crate::common::{EosChoice, GasRun, KernelChoice, Precision, RunError, dispat
 use nalgebra::SVector;
 use neighbors::Real;
 use serde::{Deserialize, Serialize};
-use sph_core::gas::{GasConfig, GasParticles, GasSolver, PressureForm, SmoothingLength};
+use sph_core::gas::{GasConfig, GasParticles, GasSolver, SmoothingLength};
 use sph_core::{EquationOfState, JwlParams, Kernel};
 use std::path::Path;
 use std::time::Instant;
@@ -72,13 +72,10 @@ impl Default for GasBallConfig {
             h_over_dx: 1.2,
             kernel: KernelChoice::CubicSpline,
             precision: Precision::F64,
-            solver: GasConfig {
-                // Near vacuum the mass-weighted continuity equation drives the density of an
-                // edge particle whose h is capped towards zero (measured: ρ → 1e-91 and
-                // Δt → 1e-99 s within 2,000 steps); the volume form keeps Dρ/Dt = −ρ ∇·v.
-                form: PressureForm::Volume,
-                ..GasConfig::default()
-            },
+            // The default volume-weighted form: with the mass-weighted one the density of an
+            // edge particle whose h is capped is driven towards zero (measured: ρ → 1e-91 and
+            // Δt → 1e-99 s within 2,000 steps).
+            solver: GasConfig::default(),
         }
     }
 }

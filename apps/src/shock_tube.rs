@@ -71,10 +71,11 @@ impl Default for ShockTubeConfig {
             kernel: KernelChoice::CubicSpline,
             precision: Precision::F64,
             solver: GasConfig {
-                // Continuity density leaves a particle of spurious density at the contact
-                // (the first right particle, whose large h reaches many left particles, is
-                // compressed to ρ ≈ 0.7 at t = 0.02); summation density keeps volumes
-                // consistent with positions there. See docs/sph.md.
+                // Summation density keeps volumes consistent with positions at the contact. With
+                // the mass-weighted form and continuity density the first right particle, whose
+                // h is 8× its neighbours', is compressed to ρ ≈ 0.7 at t = 0.02 and stays as a
+                // spike; with the default volume form continuity density also meets the
+                // targets, with a larger L1 error (docs/sph.md).
                 density: DensityForm::Summation,
                 ..GasConfig::default()
             },

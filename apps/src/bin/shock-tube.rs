@@ -11,7 +11,7 @@ use pdsph_apps::shock_tube::{ShockTubeConfig, observed_orders, run};
 use sph_core::gas::{DensityForm, GradientForm, PressureForm};
 use std::process::ExitCode;
 
-const USAGE: &str = "shock-tube [--out DIR] [--n N1,N2,..] [--f32] [--kernel cubic-spline|wendland-c2|gaussian] [--standard] [--volume] [--continuity] [--t-end T]
+const USAGE: &str = "shock-tube [--out DIR] [--n N1,N2,..] [--f32] [--kernel cubic-spline|wendland-c2|gaussian] [--standard] [--mass] [--continuity] [--t-end T]
 Sod's shock tube against the exact Riemann solution (defaults: 400,800,1600 particles, f64, cubic spline, corrected gradients).";
 
 fn main() -> ExitCode {
@@ -35,7 +35,7 @@ fn main_inner() -> Result<bool, String> {
         "shock-tube",
         USAGE,
         &["--n", "--kernel", "--t-end"],
-        &["--f32", "--standard", "--volume", "--continuity"],
+        &["--f32", "--standard", "--mass", "--continuity"],
     )?;
     let mut cfg = ShockTubeConfig::default();
     if let Some(n) = args.list("--n")? {
@@ -50,7 +50,7 @@ fn main_inner() -> Result<bool, String> {
     if args.has("--f32") {
         cfg.precision = Precision::F32;
     }
-    if args.has("--volume") {
+    if args.has("--mass") {
         cfg.solver.form = PressureForm::Volume;
     }
     if args.has("--continuity") {

@@ -11,6 +11,12 @@
 //! - energy (Eq. 33): De_A/Dt = Σ_B m_B [P_A (v_A − v_B)·C_A g_A + ½ Π_AB (v_A − v_B)·ḡ_AB]
 //!   = P_A Dρ_A/Dt + viscous heating.
 //!
+//! That is the mass-weighted form ([`PressureForm::Mass`]); the default volume-weighted form
+//! ([`PressureForm::Volume`], the stress divergence of Eq. 43 divided by ρ_A) replaces m_B by
+//! V_B = m_B/ρ_B and P by p, multiplies Dρ/Dt by ρ_A and divides Dv/Dt by ρ_A, with
+//! De_A/Dt = (p_A/ρ_A²) Dρ_A/Dt + viscous heating again; the conservation argument below is
+//! the same with V_A V_B in place of m_A m_B.
+//!
 //! Each particle's own correction acts on its own pressure term (the per-particle form), so the
 //! pair force m_A m_B [−P_A C_A g_A + P_B C_B g′_B] is antisymmetric in A ↔ B: linear momentum is
 //! conserved exactly, and Σ m (v·Dv/Dt + De/Dt) = 0 pair by pair, so the semi-discrete total
@@ -95,14 +101,17 @@ pub enum GradientForm {
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum PressureForm {
     /// Mass weights, the form of PAPER-NOTES and Eqs. (31)–(33): Dρ_A/Dt = Σ m_B (…),
-    /// Dv_A/Dt = −Σ m_B [P_A C_A g_A − P_B C_B g′_B], P = p/ρ².
-    #[default]
+    /// Dv_A/Dt = −Σ m_B [P_A C_A g_A − P_B C_B g′_B], P = p/ρ². Fragile at a free surface
+    /// expanding into vacuum: Dρ_A/Dt does not scale with ρ_A, so an edge particle whose
+    /// density falls below its neighbours' is driven to zero (measured: the free end of the
+    /// TNT slab reaches ρ = 0 at step 301).
     Mass,
     /// Volume weights, the stress divergence of Eq. (43) divided by ρ_A:
     /// Dρ_A/Dt = ρ_A Σ V_B (v_A − v_B)·C_A g_A, Dv_A/Dt = −(1/ρ_A) Σ V_B [p_A C_A g_A −
     /// p_B C_B g′_B], De_A/Dt = (p_A/ρ_A²) Dρ_A/Dt. Conserves the same way; the relative
     /// density rate is −∇·v whatever a particle's own density, which keeps near-vacuum
-    /// particles consistent.
+    /// particles consistent. The default.
+    #[default]
     Volume,
 }
 
@@ -221,7 +230,7 @@ impl Default for GasConfig {
         Self {
             density: DensityForm::Continuity,
             gradient: GradientForm::Corrected,
-            form: PressureForm::Mass,
+            form: PressureForm::Volume,
             rcond_min: 0.05,
             m_min: 0.25,
             smoothing: SmoothingLength::default(),
