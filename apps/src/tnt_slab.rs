@@ -221,7 +221,7 @@ impl GasRun for One<'_> {
 /// Runs every mode; writes `probes_constant_volume.csv` and `probes_programmed_burn.csv`
 /// (`time_s,p_<x>m_pa,…`) and `peaks.csv` into `out`.
 pub fn run(cfg: &TntSlabConfig, out: &Path) -> Result<Vec<TntSlabRun>, RunError> {
-    if cfg.particles < 10 || !(cfg.length > 0.0) {
+    if cfg.particles < 10 || cfg.length.is_nan() || cfg.length <= 0.0 {
         return Err(RunError::Config(format!(
             "length = {}, particles = {}; expected a length > 0 and at least 10 particles",
             cfg.length, cfg.particles
