@@ -48,6 +48,26 @@ pub trait Kernel<T: Real, const D: usize>: Copy + Send + Sync + core::fmt::Debug
     fn grad_w(&self, x_ab: &SVector<T, D>, h: T) -> SVector<T, D> {
         x_ab * self.dw_dr_over_r(x_ab.norm(), h)
     }
+
+    /// W′(r)/r from r, 1/r and 1/h, for pair loops that have both reciprocals at hand (the
+    /// gas solver keeps 1/h per particle and 1/r per pair). Equal to
+    /// [`Kernel::dw_dr_over_r`] up to rounding; kernels override it to avoid divisions. `inv_r`
+    /// may be infinite at r = 0.
+    #[inline(always)]
+    fn dw_dr_over_r_fast(&self, r: T, inv_r: T, inv_h: T) -> T {
+        let _ = inv_r;
+        self.dw_dr_over_r(r, T::one() / inv_h)
+    }
+}
+
+/// (1/h)^D.
+#[inline(always)]
+fn inv_pow<T: Real, const D: usize>(inv_h: T) -> T {
+    match D {
+        1 => inv_h,
+        2 => inv_h * inv_h,
+        _ => inv_h * inv_h * inv_h,
+    }
 }
 
 /// h^D.
@@ -119,6 +139,20 @@ where
         } else if q < T::c(2.0) {
             let t = T::c(2.0) - q;
             s * T::c(-0.75) * t * t / q
+        } else {
+            T::zero()
+        }
+    }
+    #[inline(always)]
+    fn dw_dr_over_r_fast(&self, r: T, inv_r: T, inv_h: T) -> T {
+        let q = r * inv_h;
+        let s = Self::sigma::<T, D>() * inv_pow::<T, D>(inv_h) * inv_h;
+        if q < T::one() {
+            s * inv_h * (T::c(-3.0) + T::c(2.25) * q)
+        } else if q < T::c(2.0) {
+            let t = T::c(2.0) - q;
+            // −(3/4) t² / (q h^(D+2)) = −(3/4) t² / (r h^(D+1))
+            s * T::c(-0.75) * t * t * inv_r
         } else {
             T::zero()
         }
@@ -217,6 +251,22 @@ where
                 T::c(21.0 / (16.0 * core::f64::consts::PI)) / (h * h * h) * T::c(-20.0) * t * t * t
                     / four_h2
             }
+        }
+    }
+    #[inline(always)]
+    fn dw_dr_over_r_fast(&self, r: T, inv_r: T, inv_h: T) -> T {
+        let _ = inv_r;
+        let s = r * inv_h * T::c(0.5);
+        if s >= T::one() {
+            return T::zero();
+        }
+        let t = T::one() - s;
+        // (−12 t² or −20 t³) σ_D / h^D / (4 h²)
+        let f = inv_pow::<T, D>(inv_h) * inv_h * inv_h * T::c(0.25);
+        match D {
+            1 => T::c(5.0 / 8.0 * -12.0) * f * t * t,
+            2 => T::c(7.0 / (4.0 * core::f64::consts::PI) * -20.0) * f * t * t * t,
+            _ => T::c(21.0 / (16.0 * core::f64::consts::PI) * -20.0) * f * t * t * t,
         }
     }
 }
@@ -392,6 +442,16 @@ mod tests {
                 assert!((k.dw_dr_over_r(r, h) - ratio).abs() < 1e-12 * scale / h);
             }
             assert!(k.dw_dr_over_r(0.0, h).is_finite());
+            for q in [0.0, 0.3, 0.99, 1.01, 1.7, 1.999, 2.5] {
+                let r = q * h;
+                let fast = k.dw_dr_over_r_fast(r, 1.0 / r, 1.0 / h);
+                let slow = k.dw_dr_over_r(r, h);
+                assert!(
+                    (fast - slow).abs() <= 1e-13 * slow.abs().max(k.w(0.0, h) / (h * h)),
+                    "{} q = {q}: {fast} {slow}",
+                    k.name()
+                );
+            }
             assert!(k.dw_dr_over_r(0.0, h) < 0.0);
         }
     }

@@ -83,8 +83,13 @@ fn main_inner() -> Result<bool, String> {
                 e.mean_radius, e.spread_initial_spacings, e.spread_current_spacings
             );
         }
+        // Round-off of the momentum sums: ~1e-15 in f64, ~1e-8 in f32 (ε = 1.2e-7).
+        let round_off = match cfg.precision {
+            Precision::F64 => 1e-10,
+            Precision::F32 => 1e-5,
+        };
         pass &= r.max_energy_drift <= 5e-3
-            && r.max_momentum_relative < 1e-10
+            && r.max_momentum_relative < round_off
             && f.spread_current_spacings <= 2.0
             && r.min_rho > 0.0
             && r.min_e >= 0.0;

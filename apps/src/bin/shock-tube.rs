@@ -51,7 +51,7 @@ fn main_inner() -> Result<bool, String> {
         cfg.precision = Precision::F32;
     }
     if args.has("--mass") {
-        cfg.solver.form = PressureForm::Volume;
+        cfg.solver.form = PressureForm::Mass;
     }
     if args.has("--continuity") {
         cfg.solver.density = DensityForm::Continuity;

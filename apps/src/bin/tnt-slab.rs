@@ -45,7 +45,7 @@ fn main_inner() -> Result<bool, String> {
         cfg.solver.gradient = GradientForm::Standard;
     }
     if args.has("--mass") {
-        cfg.solver.form = PressureForm::Volume;
+        cfg.solver.form = PressureForm::Mass;
     }
     let runs = run(&cfg, &args.out).map_err(|e| e.to_string())?;
     let cj = cfg.jwl.chapman_jouguet();

@@ -463,6 +463,7 @@ struct Nb<T: Real, const D: usize> {
     vol: T,
     rho: T,
     h: T,
+    inv_h: T,
     pr: T,
     c: T,
 }
@@ -476,6 +477,7 @@ impl<T: Real, const D: usize> Default for Nb<T, D> {
             vol: T::zero(),
             rho: T::one(),
             h: T::one(),
+            inv_h: T::one(),
             pr: T::zero(),
             c: T::zero(),
         }
@@ -1029,6 +1031,7 @@ where
                     b.v = st.v[i];
                     b.m = st.m[i];
                     b.h = st.h[i];
+                    b.inv_h = T::one() / st.h[i];
                 });
         }
         // 4. Summation density.
@@ -1193,7 +1196,8 @@ where
                     if r2 >= support2 {
                         continue;
                     }
-                    let f = kernel.dw_dr_over_r(r2.sqrt(), na.h) * b.vol;
+                    let r = r2.sqrt();
+                    let f = kernel.dw_dr_over_r_fast(r, T::one() / r, na.inv_h) * b.vol;
                     let y = x_ab * f;
                     m -= y * x_ab.transpose();
                 }
@@ -1254,9 +1258,10 @@ where
                         continue;
                     }
                     let r = r2.sqrt();
-                    let g_a = x_ab * kernel.dw_dr_over_r(r, na.h);
+                    let inv_r = T::one() / r;
+                    let g_a = x_ab * kernel.dw_dr_over_r_fast(r, inv_r, na.inv_h);
                     let g_b = if VARH {
-                        x_ab * (-kernel.dw_dr_over_r(r, b.h))
+                        x_ab * (-kernel.dw_dr_over_r_fast(r, inv_r, b.inv_h))
                     } else {
                         -g_a
                     };
