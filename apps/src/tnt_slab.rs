@@ -185,7 +185,7 @@ impl GasRun for One<'_> {
                 pressure.push(sample(&s));
                 next += c.sample_every;
             }
-            let dt = s.stable_dt().min(next - s.time()).min(c.t_end - s.time());
+            let dt = s.next_dt()?.min(next - s.time()).min(c.t_end - s.time());
             s.step_with(dt.max(1e-15 * c.t_end))?;
             steps += 1;
             max_p = s.pressure().iter().fold(max_p, |m, p| m.max(p.to_f64()));

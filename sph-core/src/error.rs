@@ -63,6 +63,24 @@ pub enum SphError {
         /// Simulated time.
         time: f64,
     },
+    /// The adaptive time step fell far below the first one.
+    #[error(
+        "the time step collapsed to {dt:e} s (the first was {first:e} s) at step {step}, \
+         t = {time:e} s{}; expected a step above time_step.collapse × the first",
+        particle.map_or(String::new(), |p| format!(", set by particle {p}"))
+    )]
+    TimeStepCollapse {
+        /// The step the controller chose.
+        dt: f64,
+        /// The first step of the run.
+        first: f64,
+        /// The particle whose vote set it, if one did.
+        particle: Option<usize>,
+        /// Step number.
+        step: u64,
+        /// Simulated time.
+        time: f64,
+    },
     /// A configuration is inconsistent (e.g. a periodic box narrower than two supports).
     #[error("{what}: {detail}")]
     InvalidConfig {

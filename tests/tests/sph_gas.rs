@@ -640,6 +640,28 @@ fn bad_input_is_a_named_error() {
     assert!(e.to_string().contains("gamma"), "{e}");
 }
 
+/// A run whose time step collapses stops with an error naming the particle that set it:
+/// Sod with the mass-weighted form and continuity density, whose first right particle
+/// (h 8× its left neighbours') is compressed into a spike at the contact (docs/sph.md).
+#[test]
+fn a_collapsing_time_step_is_a_named_error() {
+    let mut cfg = shock_tube::ShockTubeConfig::default();
+    cfg.solver.form = PressureForm::Mass;
+    cfg.solver.density = DensityForm::Continuity;
+    match shock_tube::run_one(&cfg, 400) {
+        Err(pdsph_apps::common::RunError::Sph(SphError::TimeStepCollapse {
+            particle,
+            dt,
+            first,
+            ..
+        })) => {
+            assert_eq!(particle, Some(356));
+            assert!(dt < 1e-6 * first);
+        }
+        other => panic!("expected a time-step collapse, got {other:?}"),
+    }
+}
+
 /// The kernel the gas solver uses reaches the support it claims (used by the skin argument).
 #[test]
 fn kernel_support_is_where_the_gradient_vanishes() {

@@ -176,6 +176,9 @@ pub struct TimeStepControl {
     pub dt_max: f64,
     /// A fixed step instead of the votes (as the paper's runs use); `None` for adaptive.
     pub fixed: Option<f64>,
+    /// `step` and `advance_to` stop with [`SphError::TimeStepCollapse`] when the step falls
+    /// below this fraction of the first one (0 to never stop).
+    pub collapse: f64,
 }
 
 impl Default for TimeStepControl {
@@ -187,6 +190,7 @@ impl Default for TimeStepControl {
             max_growth: 1.1,
             dt_max: f64::INFINITY,
             fixed: None,
+            collapse: 1e-6,
         }
     }
 }
@@ -291,6 +295,12 @@ impl GasConfig {
         if let Some(dt) = ts.fixed {
             param("time_step.fixed", dt, dt > 0.0, "a finite step > 0")?;
         }
+        param(
+            "time_step.collapse",
+            ts.collapse,
+            (0.0..1.0).contains(&ts.collapse),
+            "a fraction of the first step in [0, 1)",
+        )?;
         param(
             "rcond_min",
             self.rcond_min,
@@ -558,6 +568,7 @@ pub struct GasSolver<T: Real, const D: usize, K, E> {
     time: f64,
     step: u64,
     dt: f64,
+    dt_first: f64,
     rebuilds: u64,
 }
 
@@ -662,6 +673,7 @@ where
             time: 0.0,
             step: 0,
             dt: 0.0,
+            dt_first: 0.0,
             rebuilds: 0,
             state: particles,
         };
@@ -774,13 +786,20 @@ where
 
     /// The step the controller would take now.
     pub fn stable_dt(&self) -> f64 {
+        self.vote().0
+    }
+
+    /// The controller's step and the particle whose vote set it (the smallest index among
+    /// equal votes, so the answer does not depend on the number of threads); `None` for a
+    /// fixed step or when the growth limit or `dt_max` set it.
+    fn vote(&self) -> (f64, Option<usize>) {
         let ts = &self.cfg.time_step;
         if let Some(dt) = ts.fixed {
-            return dt;
+            return (dt, None);
         }
         let (alpha, beta) = self.cfg.viscosity.map_or((0.0, 0.0), |v| (v.alpha, v.beta));
         let s = &self.state;
-        let vote = (0..s.len())
+        let (vote, who) = (0..s.len())
             .into_par_iter()
             .with_min_len(MIN_LEN)
             .map(|i| {
@@ -802,19 +821,55 @@ where
                 if drho > 0.0 {
                     dt = dt.min(ts.density * s.rho[i].to_f64() / drho);
                 }
-                dt
+                (dt, i)
             })
-            .reduce(|| f64::INFINITY, f64::min);
-        let mut dt = vote.min(ts.dt_max);
-        if self.dt > 0.0 {
-            dt = dt.min(ts.max_growth * self.dt);
+            .reduce(
+                || (f64::INFINITY, usize::MAX),
+                |a, b| {
+                    if b.0 < a.0 || (b.0 == a.0 && b.1 < a.1) {
+                        b
+                    } else {
+                        a
+                    }
+                },
+            );
+        let mut dt = vote;
+        let mut limiting = (who != usize::MAX).then_some(who);
+        if ts.dt_max < dt {
+            dt = ts.dt_max;
+            limiting = None;
         }
-        dt
+        if self.dt > 0.0 && ts.max_growth * self.dt < dt {
+            dt = ts.max_growth * self.dt;
+            limiting = None;
+        }
+        (dt, limiting)
+    }
+
+    /// The controller's step, or an error if it has collapsed below `collapse` × the first
+    /// step (a run that would otherwise crawl forever). For drivers that shorten steps
+    /// themselves (to hit output times) before calling [`GasSolver::step_with`].
+    pub fn next_dt(&mut self) -> Result<f64, SphError> {
+        let (dt, who) = self.vote();
+        if self.dt_first == 0.0 {
+            self.dt_first = dt;
+        }
+        let floor = self.cfg.time_step.collapse * self.dt_first;
+        if dt < floor {
+            return Err(SphError::TimeStepCollapse {
+                dt,
+                first: self.dt_first,
+                particle: who,
+                step: self.step,
+                time: self.time,
+            });
+        }
+        Ok(dt)
     }
 
     /// One step with the controller's Δt.
     pub fn step(&mut self) -> Result<f64, SphError> {
-        let dt = self.stable_dt();
+        let dt = self.next_dt()?;
         self.step_with(dt)
     }
 
@@ -822,7 +877,7 @@ where
     pub fn advance_to(&mut self, t_end: f64) -> Result<u64, SphError> {
         let mut n = 0;
         while self.time < t_end * (1.0 - 1e-12) {
-            let dt = self.stable_dt().min(t_end - self.time);
+            let dt = self.next_dt()?.min(t_end - self.time);
             self.step_with(dt)?;
             n += 1;
         }
