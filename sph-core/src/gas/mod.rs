@@ -140,6 +140,7 @@ impl Default for SmoothingLength {
 /// Monaghan's artificial viscosity (Eqs. 11–17).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
 pub struct Viscosity {
     /// Linear (bulk) coefficient α.
     pub alpha: f64,
@@ -163,6 +164,7 @@ impl Default for Viscosity {
 /// Time-step control.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
 pub struct TimeStepControl {
     /// Courant number of the CFL vote.
     pub cfl: f64,
