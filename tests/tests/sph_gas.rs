@@ -73,8 +73,8 @@ fn sod_meets_the_targets_at_small_resolutions() {
 }
 
 /// Toro's test 3: a pressure ratio of 10⁵ (1000 | 0.01). No NaN, no negative density or
-/// energy in f64 or f32, and the star state within 5 % (a strong shock smeared over a few
-/// particles at 400 particles: the measured error is 1–2 %).
+/// energy in f64 or f32, and the star state within the 2 % the issue asks of Sod (measured
+/// at 400 particles: p* −0.34 %, u* +0.07 %, in both precisions).
 #[test]
 fn pressure_ratio_of_1e5_is_stable() {
     for precision in [Precision::F64, Precision::F32] {
