@@ -476,6 +476,10 @@ struct Nb<T: Real, const D: usize> {
     rho: T,
     h: T,
     inv_h: T,
+    /// (κ h)², the squared support radius.
+    s2: T,
+    /// The neighbour-side weight times P (mass form: m P; volume form: V p).
+    wpr: T,
     pr: T,
     c: T,
 }
@@ -490,6 +494,8 @@ impl<T: Real, const D: usize> Default for Nb<T, D> {
             rho: T::one(),
             h: T::one(),
             inv_h: T::one(),
+            s2: T::one(),
+            wpr: T::zero(),
             pr: T::zero(),
             c: T::zero(),
         }
@@ -1079,6 +1085,7 @@ where
         // 3. Geometry of the packed neighbour data.
         {
             let st = &self.state;
+            let kernel = &self.kernel;
             self.nb[..n]
                 .par_iter_mut()
                 .enumerate()
@@ -1089,6 +1096,8 @@ where
                     b.m = st.m[i];
                     b.h = st.h[i];
                     b.inv_h = T::one() / st.h[i];
+                    let support = kernel.support_radius(st.h[i]);
+                    b.s2 = support * support;
                 });
         }
         // 4. Summation density.
@@ -1180,6 +1189,7 @@ where
                     b.rho = rho;
                     b.vol = b.m / rho;
                     b.pr = if vol { p[i] } else { p[i] / (rho * rho) };
+                    b.wpr = if vol { b.vol * b.pr } else { b.m * b.pr };
                     b.c = c[i];
                 });
         }
@@ -1241,10 +1251,7 @@ where
             .with_min_len(MIN_LEN)
             .for_each(|(a, (minv, q, fb))| {
                 let na = &nb[a];
-                let support2 = {
-                    let s = kernel.support_radius(na.h);
-                    s * s
-                };
+                let support2 = na.s2;
                 let mut m = SMatrix::<T, D, D>::zeros();
                 for &j in list.neighbors(a) {
                     let b = &nb[j as usize];
@@ -1264,7 +1271,8 @@ where
                 };
                 *fb = inv.is_none();
                 *minv = inv.unwrap_or_else(SMatrix::identity);
-                *q = *minv * na.pr;
+                // The neighbour-side factor of the rate pass, weight included.
+                *q = *minv * na.wpr;
             });
         let gh = &self.ghosts;
         ghost_q
@@ -1293,7 +1301,6 @@ where
             .with_min_len(MIN_LEN)
             .for_each(|(a, out)| {
                 let na = &nb[a];
-                let sa = kernel.support_radius(na.h);
                 let mut g_mat = SMatrix::<T, D, D>::zeros();
                 let mut drho = T::zero();
                 let mut s = SVector::<T, D>::zeros();
@@ -1306,12 +1313,8 @@ where
                     let b = &nb[j];
                     let x_ab = na.x - b.x;
                     let r2 = x_ab.norm_squared();
-                    let reach = if VARH {
-                        sa.max(kernel.support_radius(b.h))
-                    } else {
-                        sa
-                    };
-                    if r2 >= reach * reach {
+                    let reach2 = if VARH { na.s2.max(b.s2) } else { na.s2 };
+                    if r2 >= reach2 {
                         continue;
                     }
                     let r = r2.sqrt();
@@ -1327,10 +1330,10 @@ where
                     let w = g_a * wt;
                     if CORR {
                         g_mat += v_ab * w.transpose();
-                        fb += (q[j] * g_b) * wt;
+                        fb += q[j] * g_b;
                     } else {
                         drho += v_ab.dot(&w);
-                        fb += g_b * (wt * b.pr);
+                        fb += g_b * b.wpr;
                     }
                     s += w;
                     if VISC {
@@ -1351,7 +1354,7 @@ where
                 }
                 let press = if CORR {
                     drho = m_inv[a].component_mul(&g_mat).sum();
-                    fb - q[a] * s
+                    fb - m_inv[a] * (s * na.pr)
                 } else {
                     fb - s * na.pr
                 };
