@@ -30,8 +30,9 @@ pub struct QuasiStatic {
     pub max_newton: usize,
     /// The tightest relative tolerance asked of a linear solve. Each Newton iteration asks
     /// only what it needs (an inexact Newton method, Eisenstat & Walker 1996): the larger of
-    /// this, 10 √ε (the noise of the finite-difference Jacobian–vector products; a solve
-    /// cannot go below it) and a tenth of tolerance / current residual.
+    /// this, the noise of the finite-difference Jacobian–vector products (10 √ε forward in
+    /// f64, 10 ε^(2/3) central in f32; a solve cannot go below it) and a tenth of tolerance /
+    /// current residual.
     pub linear_tolerance: f64,
     /// Krylov iterations per linear solve at most.
     pub max_linear: usize,
@@ -102,6 +103,7 @@ pub struct TrialBuffers<T: Real, const D: usize> {
     /// A trial displacement and its residual (Jacobian–vector products).
     trial: Vec<SVector<T, D>>,
     residual: Vec<SVector<T, D>>,
+    residual_minus: Vec<SVector<T, D>>,
 }
 
 impl<T: Real, const D: usize> TrialBuffers<T, D> {
@@ -261,7 +263,8 @@ where
     /// the current time to `end_time` (the loads' time functions evaluated there, prescribed
     /// velocities integrated into prescribed displacement increments), by Newton's method with
     /// matrix-free Krylov solves: conjugate gradients when the model's tangent is symmetric,
-    /// BiCGSTAB otherwise. Jacobian–vector products are finite differences of the residual;
+    /// BiCGSTAB otherwise. Jacobian–vector products are finite differences of the residual
+    /// (forward in f64, central in f32);
     /// trial evaluations never commit material state; each converged increment is committed as
     /// one material step, after which `observe` sees the solver.
     pub fn solve_quasi_static(
@@ -332,7 +335,7 @@ where
                 };
                 let eta = opts
                     .linear_tolerance
-                    .max(10.0 * T::EPSILON.to_f64().sqrt())
+                    .max(jvp_noise::<T>())
                     .max(0.1 * floor.target / report.residual)
                     .min(0.5);
                 let rhs = flatten(&r);
@@ -587,8 +590,15 @@ where
             out.iter_mut().for_each(|o| *o = 0.0);
             return;
         }
-        // Step so that h K x is about √ε of the residual or of the stiffness scale.
-        let eps = T::EPSILON.to_f64().sqrt();
+        // Forward differences in f64 (noise √ε = 1.5e-8), central differences in f32, where
+        // √ε = 3.5e-4 would cap every linear solve near 10⁻³: with h at ε^(1/3) of the
+        // displacement scale the noise is ε^(2/3) = 2.4e-5 and the truncation error O(h²).
+        let central = jvp_is_central::<T>();
+        let eps = if central {
+            T::EPSILON.to_f64().cbrt()
+        } else {
+            T::EPSILON.to_f64().sqrt()
+        };
         let k_mean = self.k_dof.iter().sum::<f64>() / n as f64;
         let r_scale = self
             .r0
@@ -608,17 +618,24 @@ where
         let buf = &mut *guard;
         let mut trial = std::mem::take(&mut buf.trial);
         let mut r = std::mem::take(&mut buf.residual);
-        trial.clear();
-        trial.extend(
-            (0..n).map(|a| SVector::<T, D>::from_fn(|k, _| self.u[a][k] + T::c(h * x[a * D + k]))),
-        );
+        let mut r_minus = std::mem::take(&mut buf.residual_minus);
         r.resize(n, SVector::zeros());
-        self.evaluations
-            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let ok = self
-            .solver
-            .trial_residual_with(&trial, self.lambda, &mut r, buf)
-            .is_ok();
+        let mut evaluate = |sign: f64, r: &mut Vec<SVector<T, D>>, buf: &mut TrialBuffers<T, D>| {
+            trial.clear();
+            trial.extend((0..n).map(|a| {
+                SVector::<T, D>::from_fn(|k, _| self.u[a][k] + T::c(sign * h * x[a * D + k]))
+            }));
+            self.evaluations
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            self.solver
+                .trial_residual_with(&trial, self.lambda, r, buf)
+                .is_ok()
+        };
+        let mut ok = evaluate(1.0, &mut r, buf);
+        if central && ok {
+            r_minus.resize(n, SVector::zeros());
+            ok = evaluate(-1.0, &mut r_minus, buf);
+        }
         if !ok {
             out.iter_mut().for_each(|o| *o = f64::NAN);
         } else {
@@ -627,6 +644,8 @@ where
                     let i = a * D + k;
                     out[i] = if self.solver.constrained[a][k] != u32::MAX {
                         x[i] * self.k_dof[a]
+                    } else if central {
+                        -(r[a][k] - r_minus[a][k]).to_f64() / (2.0 * h)
                     } else {
                         -(r[a][k] - self.r0[a][k]).to_f64() / h
                     };
@@ -635,6 +654,23 @@ where
         }
         buf.trial = trial;
         buf.residual = r;
+        buf.residual_minus = r_minus;
+    }
+}
+
+/// Whether Jacobian–vector products use central differences (in low precision).
+fn jvp_is_central<T: Real>() -> bool {
+    T::EPSILON.to_f64() > 1e-10
+}
+
+/// The relative accuracy of a finite-difference Jacobian–vector product, below which a
+/// linear solve cannot go: 10 √ε forward (f64), 10 ε^(2/3) central (f32).
+fn jvp_noise<T: Real>() -> f64 {
+    let eps = T::EPSILON.to_f64();
+    if jvp_is_central::<T>() {
+        10.0 * eps.powf(2.0 / 3.0)
+    } else {
+        10.0 * eps.sqrt()
     }
 }
 
