@@ -128,6 +128,33 @@ pub struct DruckerPragerState<T: Real> {
     pub plastic_strain: T,
 }
 
+use neighbors::snapshot::Snapshot;
+
+impl<T: Real> Snapshot for DruckerPragerState<T> {
+    fn save(&self, out: &mut Vec<u8>) {
+        self.stress.save(out);
+        for v in [
+            self.cohesion,
+            self.friction,
+            self.dilation,
+            self.plastic_multiplier,
+            self.plastic_strain,
+        ] {
+            v.save(out);
+        }
+    }
+    fn load(input: &mut &[u8]) -> Result<Self, neighbors::snapshot::SnapshotError> {
+        Ok(Self {
+            stress: Matrix3::load(input)?,
+            cohesion: T::load(input)?,
+            friction: T::load(input)?,
+            dilation: T::load(input)?,
+            plastic_multiplier: T::load(input)?,
+            plastic_strain: T::load(input)?,
+        })
+    }
+}
+
 /// The outcome of a return mapping from a trial stress.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Return<T: Real> {

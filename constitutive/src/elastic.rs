@@ -120,6 +120,17 @@ pub struct ElasticState<T: Real> {
     pub stress: Matrix3<T>,
 }
 
+impl<T: Real> neighbors::snapshot::Snapshot for ElasticState<T> {
+    fn save(&self, out: &mut Vec<u8>) {
+        neighbors::snapshot::Snapshot::save(&self.stress, out);
+    }
+    fn load(input: &mut &[u8]) -> Result<Self, neighbors::snapshot::SnapshotError> {
+        Ok(Self {
+            stress: neighbors::snapshot::Snapshot::load(input)?,
+        })
+    }
+}
+
 /// J ½(σ̌ + σ) : γ, the midpoint stress work of a step per unit reference volume.
 #[inline(always)]
 pub(crate) fn midpoint_work<T: Real>(

@@ -64,8 +64,8 @@ pub trait ConstitutiveModel<T: Real, const D: usize>:
 where
     Dim<D>: DimOps<D>,
 {
-    /// Per-point history: stress and internal variables.
-    type State: Copy + Send + Sync + core::fmt::Debug + PartialEq;
+    /// Per-point history: stress and internal variables (saved exactly in checkpoints).
+    type State: Copy + Send + Sync + core::fmt::Debug + PartialEq + neighbors::snapshot::Snapshot;
 
     /// Name for reports and scene files.
     fn name(&self) -> &'static str;

@@ -29,7 +29,17 @@ mod sealed {
 /// Numerical code in the workspace is written once, generic over `T: Real`, and instantiated for
 /// both precisions. Constants are written as `f64` literals and converted with [`Real::c`].
 pub trait Real:
-    RealField + Copy + Default + Send + Sync + Display + LowerExp + Debug + 'static + sealed::Sealed
+    RealField
+    + Copy
+    + Default
+    + Send
+    + Sync
+    + Display
+    + LowerExp
+    + Debug
+    + crate::snapshot::Snapshot
+    + 'static
+    + sealed::Sealed
 {
     /// Machine epsilon of the type (the gap between 1 and the next representable value).
     const EPSILON: Self;

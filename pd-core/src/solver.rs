@@ -1174,6 +1174,7 @@ impl<T: Real, const D: usize> ForceContext<'_, T, D> {
 
 mod adr;
 mod quasistatic;
+mod snapshot;
 pub use adr::{Adr, AdrProgress, AdrReport};
 
 /// The outcome of [`PdSolver::check_time_step`]: the stable step the request was held

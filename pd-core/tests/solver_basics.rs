@@ -173,3 +173,74 @@ fn a_time_step_above_the_stable_one_is_an_error() {
     );
     assert!(s.check_time_step(-1.0).is_err());
 }
+
+/// Checkpoint and restart: a run stopped after 60 of 120 steps, saved, and continued in a
+/// fresh solver built the same way ends bitwise identical to the run that never stopped — with
+/// plasticity, viscosity, stabilisation and bond breaking on, so that material states, bond
+/// weights and shape tensors all change. A checkpoint of another model is refused.
+#[test]
+fn restart_is_bitwise_identical() {
+    let make = || {
+        let body = block::<f64>(7, 0.05);
+        let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+        let model = DruckerPrager::new(DruckerPragerParameters::table1()).unwrap();
+        let options = Options {
+            viscosity: Some(Viscosity::default()),
+            stabilization: Some(Stabilization { coefficient: 0.05 }),
+            damage: Some(pd_core::Damage {
+                critical_stretch: Some(2e-3),
+                critical_plastic_strain: None,
+            }),
+            ..Options::bare(3)
+        };
+        let mut s = PdSolver::new(body, bonds, model, options).unwrap();
+        s.set_velocity(|a, x| swirl(a, x) * 20.0);
+        s
+    };
+    let mut straight = make();
+    let dt = straight.stable_time_step();
+    for _ in 0..120 {
+        straight.step(dt).unwrap();
+    }
+    let mut first = make();
+    for _ in 0..60 {
+        first.step(dt).unwrap();
+    }
+    let mut saved = Vec::new();
+    first.save_state(&mut saved);
+    drop(first);
+    let mut resumed = make();
+    let mut input = saved.as_slice();
+    resumed.restore_state(&mut input).unwrap();
+    assert!(input.is_empty());
+    for _ in 0..60 {
+        resumed.step(dt).unwrap();
+    }
+    let broken = straight.bonds().alive.iter().filter(|a| !**a).count();
+    println!(
+        "{broken} bond entries broken by the end; checkpoint {} bytes",
+        saved.len()
+    );
+    assert!(broken > 0, "the test should break bonds");
+    let bits = |v: &[nalgebra::SVector<f64, 3>]| {
+        v.iter()
+            .flat_map(|x| x.iter().map(|c| c.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(straight.displacement()), bits(resumed.displacement()));
+    assert_eq!(bits(straight.velocity()), bits(resumed.velocity()));
+    assert_eq!(straight.energies(), resumed.energies());
+    assert_eq!(straight.steps(), resumed.steps());
+
+    let body = block::<f64>(7, 0.05);
+    let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+    let mut elastic = PdSolver::new(
+        body,
+        bonds,
+        LinearElastic::new(1e8, 0.3).unwrap(),
+        Options::bare(3),
+    )
+    .unwrap();
+    let e = elastic.restore_state(&mut saved.as_slice()).unwrap_err();
+    assert!(e.to_string().contains("checkpoint"), "{e}");
+}

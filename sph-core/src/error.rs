@@ -9,6 +9,9 @@ pub enum SphError {
     /// A per-particle array is empty, of the wrong length, or holds a bad value.
     #[error(transparent)]
     Input(#[from] InputError),
+    /// A checkpoint does not belong to this solver or is damaged.
+    #[error("checkpoint: {0}")]
+    Snapshot(neighbors::snapshot::SnapshotError),
     /// A model parameter is out of range.
     #[error("{name} = {value}; expected {expected}")]
     InvalidParameter {

@@ -57,6 +57,7 @@
 mod boundary;
 mod burn;
 mod pairs;
+mod snapshot;
 
 pub use boundary::Boundary;
 pub use burn::{Initiation, ProgrammedBurn};
