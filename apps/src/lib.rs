@@ -16,6 +16,7 @@
 
 pub mod cli;
 pub mod common;
+pub mod driver;
 pub mod gas_ball;
 pub mod pd_build;
 pub mod shock_tube;

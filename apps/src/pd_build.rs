@@ -45,6 +45,9 @@ pub enum BuildError {
     /// A material parameter is out of range.
     #[error(transparent)]
     Material(#[from] MaterialError),
+    /// The SPH solver or an equation of state rejected its input.
+    #[error(transparent)]
+    Sph(#[from] sph_core::SphError),
 }
 
 /// What a run does with the solver once it is built; monomorphised per material model.
@@ -55,7 +58,7 @@ where
     /// What the job returns.
     type Output;
     /// Runs with the built solver.
-    fn run<M: ConstitutiveModel<T, D>>(
+    fn run<M: ConstitutiveModel<T, D> + 'static>(
         self,
         solver: PdSolver<T, D, M>,
         case: &PdCase<T, D>,
@@ -367,7 +370,7 @@ where
     }
 }
 
-fn finish<T: Real, const D: usize, M: ConstitutiveModel<T, D>, J: PdJob<T, D>>(
+fn finish<T: Real, const D: usize, M: ConstitutiveModel<T, D> + 'static, J: PdJob<T, D>>(
     body: Body<T, D>,
     bonds: Bonds<T, D>,
     options: Options<T>,

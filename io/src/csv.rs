@@ -80,6 +80,52 @@ impl SeriesWriter {
         })
     }
 
+    /// Continues a series after a restart at `until`: `path` is written anew (provenance and
+    /// `columns`) with the rows of the existing file whose first value is at most `until`.
+    pub fn resume(
+        path: impl AsRef<Path>,
+        columns: &[&str],
+        provenance: &Provenance,
+        until: f64,
+    ) -> Result<Self, CsvError> {
+        let path = path.as_ref().to_path_buf();
+        let old = std::fs::read_to_string(&path).unwrap_or_default();
+        let header = columns.join(",");
+        let mut seen_header = false;
+        let kept: Vec<String> = old
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .filter(|l| {
+                if !seen_header {
+                    seen_header = true;
+                    return false;
+                }
+                l.split(',')
+                    .next()
+                    .and_then(|v| v.parse::<f64>().ok())
+                    .is_some_and(|t| t <= until)
+            })
+            .map(str::to_string)
+            .collect();
+        if !old.is_empty() && !old.lines().any(|l| l == header) {
+            return Err(CsvError::Width {
+                path,
+                expected: columns.len(),
+                got: 0,
+            });
+        }
+        let mut w = Self::create(&path, columns, provenance)?;
+        let io = |source| CsvError::Io {
+            path: path.clone(),
+            source,
+        };
+        for l in kept {
+            writeln!(w.out, "{l}").map_err(io)?;
+        }
+        w.out.flush().map_err(io)?;
+        Ok(w)
+    }
+
     /// Appends a row.
     pub fn row(&mut self, values: &[f64]) -> Result<(), CsvError> {
         if values.len() != self.width {

@@ -601,6 +601,40 @@ impl FrameSeries {
         }
     }
 
+    /// Continues a series after a restart at time `until`: the frames of an existing
+    /// collection up to `until` are kept (their files are not touched), later ones dropped.
+    pub fn resume(
+        dir: impl AsRef<Path>,
+        stem: &str,
+        provenance: Provenance,
+        until: f64,
+    ) -> Result<FrameSeries, VtkError> {
+        let mut s = FrameSeries::new(dir, stem, provenance);
+        let pvd = s.pvd_path();
+        if pvd.exists() {
+            s.entries = read_pvd(&pvd)?
+                .into_iter()
+                .filter(|(t, _)| *t <= until)
+                .collect();
+        }
+        Ok(s)
+    }
+
+    /// Frames written so far.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Whether none has been written.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// The time of the last frame written.
+    pub fn last_time(&self) -> Option<f64> {
+        self.entries.last().map(|e| e.0)
+    }
+
     /// The collection's path.
     pub fn pvd_path(&self) -> PathBuf {
         self.dir.join(format!("{}.pvd", self.stem))

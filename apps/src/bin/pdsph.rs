@@ -7,8 +7,12 @@
 //! - `pdsph generate SCENE [--case LABEL] [--out DIR]` writes the generated particles as a VTK
 //!   frame (`DIR/particles.pvd`) and the per-body volume report (`DIR/bodies.csv`), to inspect a
 //!   scene's geometry in ParaView before running it.
-//! - `pdsph run SCENE` validates, then reports that the scene's solver is not implemented yet
-//!   (the solver issues add them; exit code 1).
+//! - `pdsph run [SCENE] [--case LABEL] [--out DIR] [--threads N] [--checkpoint STEPS]
+//!   [--restart]` validates the scene, builds only the stages it declares and runs it (see
+//!   [`pdsph_apps::driver`]). Without a scene it runs the embedded default
+//!   (`scenes/default.toml`: an elastic soil column under a step load, under a minute). Exit
+//!   codes: 0 done, 1 solver or output failure, 2 invalid scene, 3 blow-up (NaN or energy jump;
+//!   the last frame is in `DIR/blowup.pvd`).
 //! - `pdsph effects` lists the effects a scene can switch on and their parameters.
 
 use clap::{Parser, Subcommand};
@@ -58,19 +62,31 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
-    /// Run a scene (solvers arrive with the solver issues).
+    /// Run a scene (default: the embedded soil-column demo).
     Run {
-        /// Scene file.
-        scene: PathBuf,
-        /// Sweep case.
+        /// Scene file (default: the embedded `scenes/default.toml`).
+        scene: Option<PathBuf>,
+        /// Sweep case (default: the scene as written).
         #[arg(long)]
         case: Option<String>,
-        /// Output folder.
+        /// Output folder (default: the scene's output.directory, else out/<name>).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Worker threads.
+        /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Steps between checkpoints (DIR/checkpoint.bin); overrides [output.checkpoint].
+        #[arg(long)]
+        checkpoint: Option<u64>,
+        /// Continue from DIR/checkpoint.bin.
+        #[arg(long)]
+        restart: bool,
+        /// Stop after this many steps (writing a checkpoint), e.g. to split a long run.
+        #[arg(long)]
+        max_steps: Option<u64>,
+        /// Relative energy jump that stops the run as a blow-up.
+        #[arg(long, default_value_t = 0.25)]
+        energy_jump: f64,
     },
     /// List the effects a scene can switch on, with their parameters.
     Effects,
@@ -100,7 +116,26 @@ fn main() -> ExitCode {
             out,
             threads,
         } => generate_cmd(&scene, case.as_deref(), out, threads),
-        Command::Run { scene, case, .. } => run(&scene, case.as_deref()),
+        Command::Run {
+            scene,
+            case,
+            out,
+            threads,
+            checkpoint,
+            restart,
+            max_steps,
+            energy_jump,
+        } => {
+            let opts = RunArgs {
+                out,
+                threads,
+                checkpoint,
+                restart,
+                max_steps,
+                energy_jump,
+            };
+            run(scene.as_deref(), case.as_deref(), opts)
+        }
         Command::Effects => {
             print!("{}", EFFECTS);
             ExitCode::SUCCESS
@@ -332,18 +367,7 @@ fn generate_cmd(
         return ExitCode::from(2);
     };
     let s = &c.scene;
-    let dir = out.unwrap_or_else(|| {
-        let base = s
-            .output
-            .directory
-            .clone()
-            .map(PathBuf::from)
-            .unwrap_or_else(|| PathBuf::from("out").join(&s.name));
-        match &c.label {
-            Some(l) => base.join(l),
-            None => base,
-        }
-    });
+    let dir = output_dir(c, out);
     let threads =
         threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let prov = Provenance::new(
@@ -368,19 +392,117 @@ fn generate_cmd(
     }
 }
 
-fn run(path: &Path, case: Option<&str>) -> ExitCode {
-    if !check(path, case, true) {
-        return ExitCode::from(2);
+/// The embedded default scene of `pdsph run`.
+const DEFAULT_SCENE: &str = include_str!("../../../scenes/default.toml");
+
+struct RunArgs {
+    out: Option<PathBuf>,
+    threads: Option<usize>,
+    checkpoint: Option<u64>,
+    restart: bool,
+    max_steps: Option<u64>,
+    energy_jump: f64,
+}
+
+fn run(path: Option<&Path>, case: Option<&str>, args: RunArgs) -> ExitCode {
+    use pdsph_apps::driver::{self, RunError, RunOptions};
+    use std::io::IsTerminal;
+    let loaded = match path {
+        Some(p) => Scene::load(p),
+        None => Scene::from_source(pdsph_io::scene::SceneSource::from_text(
+            "scenes/default.toml",
+            DEFAULT_SCENE,
+        )),
+    };
+    let scene = match loaded {
+        Ok(s) => s,
+        Err(e) => {
+            report_error(&e);
+            return ExitCode::from(2);
+        }
+    };
+    for w in &scene.warnings {
+        eprintln!("{w}");
     }
-    let scene = Scene::load(path).expect("checked above");
-    let s = &scene.cases[0].scene;
-    eprintln!(
-        "pdsph run: the {} solver for this scene's pipeline ({}) is not implemented yet; \
-         the scene is valid (see `pdsph generate` to inspect its particles)",
-        s.solver.kind_name(),
-        Pipeline::of(s).labels().join(" ")
-    );
-    ExitCode::FAILURE
+    let Some(c) = scene.case(case) else {
+        eprintln!(
+            "error: no case {:?}; cases: {}",
+            case.unwrap_or(""),
+            case_list(&scene)
+        );
+        return ExitCode::from(2);
+    };
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: --threads {threads}: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let mut opts = RunOptions::new(output_dir(c, args.out));
+    opts.threads = threads;
+    opts.progress = std::io::stderr().is_terminal();
+    opts.checkpoint_every = args.checkpoint;
+    opts.restart = args.restart;
+    opts.max_steps = args.max_steps;
+    opts.energy_jump = args.energy_jump;
+    opts.verbose = true;
+    let result = pool.install(|| {
+        let mut sim = driver::build(&scene, c)?;
+        driver::run(&scene, c, sim.as_mut(), &opts)
+    });
+    match result {
+        Ok(sum) => {
+            println!(
+                "{}: {} steps to t = {:e} s in {:.2} s wall ({} frames, {} series rows) in {}",
+                if sum.finished {
+                    "done"
+                } else {
+                    "stopped (checkpoint written)"
+                },
+                sum.steps,
+                sum.time,
+                sum.wall_s,
+                sum.frames,
+                sum.series_rows,
+                opts.out.display()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(RunError::Build(pdsph_apps::pd_build::BuildError::Scene(e))) => {
+            report_error(&e);
+            ExitCode::from(2)
+        }
+        Err(e @ RunError::BlowUp { .. }) => {
+            eprintln!("error: {e}");
+            ExitCode::from(3)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The output folder of a case: `--out`, else the scene's `output.directory`, else
+/// `out/<name>`; sweep cases add `/<case>` to the last two.
+fn output_dir(c: &Case, out: Option<PathBuf>) -> PathBuf {
+    out.unwrap_or_else(|| {
+        let base = c
+            .scene
+            .output
+            .directory
+            .clone()
+            .map(PathBuf::from)
+            .unwrap_or_else(|| PathBuf::from("out").join(&c.scene.name));
+        match &c.label {
+            Some(l) => base.join(l),
+            None => base,
+        }
+    })
 }
 
 const EFFECTS: &str = "\

@@ -143,7 +143,7 @@ struct StaticJob;
 
 impl<T: Real> PdJob<T, 3> for StaticJob {
     type Output = StaticResult;
-    fn run<M: ConstitutiveModel<T, 3>>(
+    fn run<M: ConstitutiveModel<T, 3> + 'static>(
         self,
         mut s: PdSolver<T, 3, M>,
         case: &PdCase<T, 3>,
@@ -425,7 +425,7 @@ struct DynamicJob;
 
 impl<T: Real> PdJob<T, 3> for DynamicJob {
     type Output = DynamicResult;
-    fn run<M: ConstitutiveModel<T, 3>>(
+    fn run<M: ConstitutiveModel<T, 3> + 'static>(
         self,
         mut s: PdSolver<T, 3, M>,
         case: &PdCase<T, 3>,
@@ -607,7 +607,7 @@ struct YieldJob {
 
 impl<T: Real> PdJob<T, 3> for YieldJob {
     type Output = YieldResult;
-    fn run<M: ConstitutiveModel<T, 3>>(
+    fn run<M: ConstitutiveModel<T, 3> + 'static>(
         self,
         mut s: PdSolver<T, 3, M>,
         case: &PdCase<T, 3>,

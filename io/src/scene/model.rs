@@ -1235,6 +1235,21 @@ impl Field {
             _ => 1,
         }
     }
+    /// The CSV columns of the field in D dimensions after `prefix`: `PREFIXname`,
+    /// `PREFIXname_x`, … for vectors, `PREFIXstress_xy`, … (row-major) for the stress.
+    pub fn columns(self, prefix: &str, d: usize) -> Vec<String> {
+        const AXES: [&str; 3] = ["x", "y", "z"];
+        let name = self.name();
+        match self.components(d) {
+            1 => vec![format!("{prefix}{name}")],
+            _ if self == Field::Stress => (0..d * d)
+                .map(|k| format!("{prefix}stress_{}{}", AXES[k / d], AXES[k % d]))
+                .collect(),
+            n => (0..n)
+                .map(|k| format!("{prefix}{name}_{}", AXES[k]))
+                .collect(),
+        }
+    }
 }
 
 /// Global series output.
@@ -1334,6 +1349,18 @@ impl Quantity {
             Quantity::ReactionForce(_) => "reaction_force",
         }
     }
+    /// The CSV columns of the quantity in D dimensions.
+    pub fn columns(&self, d: usize) -> Vec<String> {
+        let axes = ["x", "y", "z"].into_iter().take(d);
+        match self {
+            Quantity::LinearMomentum => axes.map(|k| format!("linear_momentum_{k}")).collect(),
+            Quantity::FrontRadius(_) => vec!["front_radius".into(), "front_radius_spread".into()],
+            Quantity::ReactionForce(rf) => axes
+                .map(|k| format!("reaction_force.{}_{k}", rf.boundary))
+                .collect(),
+            q => vec![q.name().into()],
+        }
+    }
 }
 
 /// Ejecta (soil bubble) height.
@@ -1430,6 +1457,22 @@ pub enum ProfileField {
     RadialStress,
     /// Mean stress tr σ/3 (Pa, tension positive).
     MeanStress,
+}
+
+impl ProfileField {
+    /// The CSV column name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ProfileField::Density => "density",
+            ProfileField::Velocity => "velocity",
+            ProfileField::Pressure => "pressure",
+            ProfileField::InternalEnergy => "internal_energy",
+            ProfileField::Displacement => "displacement",
+            ProfileField::HoopStress => "hoop_stress",
+            ProfileField::RadialStress => "radial_stress",
+            ProfileField::MeanStress => "mean_stress",
+        }
+    }
 }
 
 /// A PNG line plot.

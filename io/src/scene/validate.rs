@@ -1511,23 +1511,7 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
                 }
                 _ => {}
             }
-            match q {
-                Quantity::LinearMomentum => {
-                    for k in ["x", "y", "z"].iter().take(d) {
-                        columns.push(format!("linear_momentum_{k}"));
-                    }
-                }
-                Quantity::FrontRadius(_) => {
-                    columns.push("front_radius".into());
-                    columns.push("front_radius_spread".into());
-                }
-                Quantity::ReactionForce(rf) => {
-                    for k in ["x", "y", "z"].iter().take(d) {
-                        columns.push(format!("reaction_force.{}_{k}", rf.boundary));
-                    }
-                }
-                _ => columns.push(q.name().into()),
-            }
+            columns.extend(q.columns(d));
         }
     }
     for (name, pr) in o.probes.iter() {
@@ -1553,24 +1537,7 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
                     why,
                 );
             }
-            let n = fld.components(d);
-            if n == 1 {
-                columns.push(format!("probe.{name}.{}", fld.name()));
-            } else if *fld == Field::Stress {
-                for i in 0..d {
-                    for j in 0..d {
-                        columns.push(format!(
-                            "probe.{name}.stress_{}{}",
-                            ["x", "y", "z"][i],
-                            ["x", "y", "z"][j]
-                        ));
-                    }
-                }
-            } else {
-                for k in ["x", "y", "z"].iter().take(d) {
-                    columns.push(format!("probe.{name}.{}_{k}", fld.name()));
-                }
-            }
+            columns.extend(fld.columns(&format!("probe.{name}."), d));
         }
     }
     let mut profile_columns: Vec<(String, Vec<String>)> = Vec::new();
@@ -1622,13 +1589,7 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
                     "a field this scene computes",
                 );
             }
-            cols.push(format!("{fld:?}").chars().fold(String::new(), |mut s, c| {
-                if c.is_uppercase() && !s.is_empty() {
-                    s.push('_');
-                }
-                s.push(c.to_ascii_lowercase());
-                s
-            }));
+            cols.push(fld.name().to_string());
         }
         if let Some(ts) = &pf.times {
             for (i, t) in ts.iter().enumerate() {

@@ -1,0 +1,497 @@
+//! The peridynamic stage of the driver: a [`PdSolver`] built from the scene by
+//! [`crate::pd_build::run_pd`], behind the type-independent [`Simulation`] interface.
+
+use super::{NonFinite, RunError, RunInfo, Simulation, View, pad};
+use crate::pd_build::{BuildError, PdCase, PdJob, run_pd};
+use constitutive::ConstitutiveModel;
+use nalgebra::{SMatrix, SVector};
+use neighbors::{Dim, DimOps, Real};
+use pd_core::{Adr, PdSolver, QuasiStatic};
+use pdsph_io::scene::model::{self as sm, Field, Quantity};
+use pdsph_io::scene::{Case, Pipeline, Scene};
+use pdsph_io::vtk::Frame;
+
+/// Builds the peridynamic simulation of a scene with solids only.
+pub(super) fn build<T: Real, const D: usize>(
+    scene: &Scene,
+    case: &Case,
+) -> Result<Box<dyn Simulation>, BuildError>
+where
+    Dim<D>: DimOps<D>,
+{
+    run_pd::<T, D, _>(scene, case, SimJob)
+}
+
+struct SimJob;
+
+impl<T: Real, const D: usize> PdJob<T, D> for SimJob
+where
+    Dim<D>: DimOps<D>,
+{
+    type Output = Box<dyn Simulation>;
+    fn run<M: ConstitutiveModel<T, D> + 'static>(
+        self,
+        solver: PdSolver<T, D, M>,
+        case: &PdCase<T, D>,
+    ) -> Result<Box<dyn Simulation>, BuildError> {
+        let s = &case.scene;
+        let info = RunInfo {
+            stages: Pipeline::of(s).labels(),
+            precision: T::NAME,
+            dimension: D,
+            pd_particles: solver.body().len(),
+            bond_entries: solver.bonds().len(),
+            material_model: solver.model().name(),
+            gas_particles: 0,
+            gas_model: "none".into(),
+        };
+        let body_of = case
+            .index
+            .iter()
+            .map(|&i| case.particles.body[i as usize])
+            .collect();
+        Ok(Box::new(PdSim {
+            solver,
+            meta: Meta {
+                scene: s.clone(),
+                sets: case.sets.clone(),
+                body_of,
+            },
+            info,
+            vote: None,
+        }))
+    }
+}
+
+/// What the views need besides the solver.
+struct Meta {
+    scene: sm::SceneFile,
+    sets: std::collections::HashMap<String, Vec<u32>>,
+    body_of: Vec<u32>,
+}
+
+struct PdSim<T: Real, const D: usize, M: ConstitutiveModel<T, D>>
+where
+    Dim<D>: DimOps<D>,
+{
+    solver: PdSolver<T, D, M>,
+    meta: Meta,
+    info: RunInfo,
+    /// The stable-step vote, found once (the body's stiffness hardly changes at the strains a
+    /// solid survives; a run that compresses strongly should give a fixed, smaller Δt).
+    vote: Option<f64>,
+}
+
+/// A read-only view of the solver; `displacement` overrides the solver's (ADR trial states).
+struct PdView<'a, T: Real, const D: usize, M: ConstitutiveModel<T, D>>
+where
+    Dim<D>: DimOps<D>,
+{
+    solver: &'a PdSolver<T, D, M>,
+    meta: &'a Meta,
+    displacement: Option<&'a [SVector<T, D>]>,
+    /// ADR pseudo-steps so far (reported as the step count while relaxing).
+    iteration: Option<u64>,
+}
+
+impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> PdView<'_, T, D, M>
+where
+    Dim<D>: DimOps<D>,
+{
+    fn u(&self) -> &[SVector<T, D>] {
+        self.displacement
+            .unwrap_or(&self.solver.displacement()[..self.solver.body().len()])
+    }
+
+    fn stress_dd(&self, a: usize) -> SMatrix<T, D, D> {
+        let s = self.solver.stress(a);
+        SMatrix::<T, D, D>::from_fn(|i, j| s[(i, j)])
+    }
+
+    fn density(&self, a: usize) -> T {
+        let f = SMatrix::<T, D, D>::identity() + self.solver.displacement_gradient()[a];
+        self.solver.body().density[a] / Dim::<D>::det(&f)
+    }
+
+    fn scalar(&self, field: Field) -> Result<Vec<T>, RunError> {
+        let s = self.solver;
+        let n = s.body().len();
+        let b = s.body();
+        Ok(match field {
+            Field::Pressure => (0..n).map(|a| -s.stress(a).trace() / T::c(3.0)).collect(),
+            Field::Density => (0..n).map(|a| self.density(a)).collect(),
+            Field::Damage => (0..n).map(|a| s.bonds().damage(a)).collect(),
+            Field::PlasticStrain => s
+                .states()
+                .iter()
+                .map(|st| s.model().plastic_strain(st))
+                .collect(),
+            Field::Volume => b.volume.clone(),
+            Field::Mass => b
+                .volume
+                .iter()
+                .zip(&b.density)
+                .map(|(v, r)| *v * *r)
+                .collect(),
+            Field::Kind => vec![T::zero(); n],
+            Field::Body => self
+                .meta
+                .body_of
+                .iter()
+                .map(|&k| T::count(k as usize))
+                .collect(),
+            Field::Radius => b.horizon.clone(),
+            Field::InternalEnergy | Field::BurnFraction => {
+                return Err(RunError::Unsupported(format!(
+                    "output field {:?} for peridynamic particles (a gas field)",
+                    field.name()
+                )));
+            }
+            Field::Displacement | Field::Velocity | Field::Acceleration | Field::Stress => {
+                unreachable!("not a scalar")
+            }
+        })
+    }
+
+    fn vector(&self, field: Field) -> Option<&[SVector<T, D>]> {
+        let n = self.solver.body().len();
+        match field {
+            Field::Displacement => Some(self.u()),
+            Field::Velocity => Some(&self.solver.velocity()[..n]),
+            Field::Acceleration => Some(&self.solver.acceleration()[..n]),
+            _ => None,
+        }
+    }
+
+    fn set(&self, key: &str) -> Result<&[u32], RunError> {
+        self.meta
+            .sets
+            .get(key)
+            .map(|v| v.as_slice())
+            .ok_or_else(|| RunError::Output(format!("no particle set {key}")))
+    }
+}
+
+impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> View for PdView<'_, T, D, M>
+where
+    Dim<D>: DimOps<D>,
+{
+    fn dimension(&self) -> usize {
+        D
+    }
+    fn time(&self) -> f64 {
+        self.solver.time()
+    }
+    fn steps(&self) -> u64 {
+        self.iteration.unwrap_or(self.solver.steps())
+    }
+    fn len(&self) -> usize {
+        self.solver.body().len()
+    }
+    fn reference(&self) -> Vec<[f64; 3]> {
+        self.solver.body().reference.iter().map(pad).collect()
+    }
+    fn frame(&self, fields: &[Field]) -> Result<Frame, RunError> {
+        let x: Vec<SVector<T, D>> = self
+            .solver
+            .body()
+            .reference
+            .iter()
+            .zip(self.u())
+            .map(|(x, u)| x + u)
+            .collect();
+        let mut frame = Frame::new(self.time(), self.steps(), &x);
+        let out = |e: pdsph_io::vtk::VtkError| RunError::Output(e.to_string());
+        for &f in fields {
+            if let Some(v) = self.vector(f) {
+                frame.vector(f.name(), v).map_err(out)?;
+            } else if f == Field::Stress {
+                let s: Vec<SMatrix<T, D, D>> = (0..self.len()).map(|a| self.stress_dd(a)).collect();
+                frame.tensor(f.name(), &s).map_err(out)?;
+            } else {
+                frame.scalar(f.name(), &self.scalar(f)?).map_err(out)?;
+            }
+        }
+        Ok(frame)
+    }
+    fn field(&self, field: Field) -> Result<Vec<f64>, RunError> {
+        if let Some(v) = self.vector(field) {
+            return Ok(v
+                .iter()
+                .flat_map(|x| x.iter().map(|c| c.to_f64()))
+                .collect());
+        }
+        if field == Field::Stress {
+            return Ok((0..self.len())
+                .flat_map(|a| {
+                    self.stress_dd(a)
+                        .iter()
+                        .map(|c| c.to_f64())
+                        .collect::<Vec<_>>()
+                })
+                .collect());
+        }
+        Ok(self.scalar(field)?.iter().map(|v| v.to_f64()).collect())
+    }
+    fn quantity(&self, q: &Quantity) -> Result<Vec<f64>, RunError> {
+        let s = self.solver;
+        let e = s.energies();
+        let n = s.body().len();
+        Ok(match q {
+            Quantity::KineticEnergy => vec![e.kinetic],
+            Quantity::StrainEnergy => vec![e.strain()],
+            Quantity::PlasticDissipation => vec![e.plastic_dissipation],
+            Quantity::ViscousDissipation => vec![e.viscous_dissipation],
+            Quantity::StabilisationEnergy => vec![e.stabilization],
+            Quantity::DampingDissipation => vec![e.damping_dissipation],
+            Quantity::ExternalWork => vec![e.external_work + e.constraint_work],
+            Quantity::EnergyBalance => vec![e.balance()],
+            Quantity::LinearMomentum => s.momentum().iter().copied().collect(),
+            Quantity::MaxSpeed => vec![
+                s.velocity()[..n]
+                    .iter()
+                    .map(|v| v.norm().to_f64())
+                    .fold(0.0, f64::max),
+            ],
+            Quantity::SolidMeanStress => {
+                let b = s.body();
+                let (mut num, mut den) = (0.0, 0.0);
+                for a in 0..n {
+                    let v = b.volume[a].to_f64();
+                    num += v * s.stress(a).trace().to_f64() / 3.0;
+                    den += v;
+                }
+                vec![num / den]
+            }
+            Quantity::MaxDamage => vec![
+                (0..n)
+                    .map(|a| s.bonds().damage(a).to_f64())
+                    .fold(0.0, f64::max),
+            ],
+            Quantity::ReactionForce(r) => {
+                let set = self.set(&format!("boundaries.{}", r.boundary))?;
+                s.reaction_force(set).iter().copied().collect()
+            }
+            Quantity::InternalEnergy
+            | Quantity::ChemicalEnergy
+            | Quantity::GasMeanPressure
+            | Quantity::FrontRadius(_) => {
+                return Err(RunError::Unsupported(format!(
+                    "series quantity {:?} in a scene without a gas",
+                    q.name()
+                )));
+            }
+            Quantity::TimeStep
+            | Quantity::FragmentCount
+            | Quantity::MinPairDistance
+            | Quantity::EjectaHeight(_) => {
+                return Err(RunError::Unsupported(format!(
+                    "series quantity {:?} for peridynamic runs",
+                    q.name()
+                )));
+            }
+        })
+    }
+    fn non_finite(&self) -> Option<NonFinite> {
+        let n = self.len();
+        let check = |name: &'static str, v: &[SVector<T, D>]| {
+            v.iter().enumerate().find_map(|(a, x)| {
+                x.iter().find(|c| !c.is_finite()).map(|c| NonFinite {
+                    field: name,
+                    particle: a,
+                    value: c.to_f64(),
+                })
+            })
+        };
+        check("displacement", self.u())
+            .or_else(|| check("velocity", &self.solver.velocity()[..n]))
+            .or_else(|| check("acceleration", &self.solver.acceleration()[..n]))
+    }
+    fn energy_balance(&self) -> (f64, f64) {
+        let e = self.solver.energies();
+        let scale = [
+            e.kinetic,
+            e.internal_work,
+            e.external_work,
+            e.constraint_work,
+            e.viscous_dissipation,
+            e.stabilization,
+        ]
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+        (e.balance(), scale)
+    }
+    fn sph_list_builds(&self) -> u64 {
+        0
+    }
+}
+
+impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> PdSim<T, D, M>
+where
+    Dim<D>: DimOps<D>,
+{
+    fn view(&self) -> PdView<'_, T, D, M> {
+        PdView {
+            solver: &self.solver,
+            meta: &self.meta,
+            displacement: None,
+            iteration: None,
+        }
+    }
+}
+
+macro_rules! delegate_view {
+    () => {
+        fn dimension(&self) -> usize {
+            D
+        }
+        fn time(&self) -> f64 {
+            self.view().time()
+        }
+        fn steps(&self) -> u64 {
+            self.view().steps()
+        }
+        fn len(&self) -> usize {
+            self.view().len()
+        }
+        fn reference(&self) -> Vec<[f64; 3]> {
+            self.view().reference()
+        }
+        fn frame(&self, fields: &[Field]) -> Result<Frame, RunError> {
+            self.view().frame(fields)
+        }
+        fn field(&self, field: Field) -> Result<Vec<f64>, RunError> {
+            self.view().field(field)
+        }
+        fn quantity(&self, q: &Quantity) -> Result<Vec<f64>, RunError> {
+            self.view().quantity(q)
+        }
+        fn non_finite(&self) -> Option<NonFinite> {
+            self.view().non_finite()
+        }
+        fn energy_balance(&self) -> (f64, f64) {
+            self.view().energy_balance()
+        }
+        fn sph_list_builds(&self) -> u64 {
+            0
+        }
+    };
+}
+
+impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> View for PdSim<T, D, M>
+where
+    Dim<D>: DimOps<D>,
+{
+    delegate_view!();
+}
+
+impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> Simulation for PdSim<T, D, M>
+where
+    Dim<D>: DimOps<D>,
+{
+    fn info(&self) -> &RunInfo {
+        &self.info
+    }
+    fn is_static(&self) -> bool {
+        !matches!(self.meta.scene.solver, sm::Solver::Explicit(_))
+    }
+    fn stable_dt(&mut self) -> Result<Vec<(&'static str, f64)>, RunError> {
+        if let Some(v) = self.vote {
+            return Ok(vec![("peridynamics", v)]);
+        }
+        let time = &self.meta.scene.time;
+        let vote = match (time.dt, time.cfl) {
+            (Some(dt), _) => {
+                let policy = match &self.meta.scene.solver {
+                    sm::Solver::Explicit(e) => e.unstable_dt,
+                    _ => sm::UnstableDt::Error,
+                };
+                match (self.solver.check_time_step(T::c(dt)), policy) {
+                    (Ok(_), _) => {}
+                    (Err(e), sm::UnstableDt::Error) => return Err(e.into()),
+                    (Err(e), sm::UnstableDt::Warn) => eprintln!("pdsph: warning: {e}"),
+                }
+                dt
+            }
+            (None, cfl) => {
+                let eig = self.solver.largest_eigenvalue(1e-6)?;
+                cfl.unwrap_or(0.9) * eig.critical_time_step
+            }
+        };
+        self.vote = Some(vote);
+        Ok(vec![("peridynamics", vote)])
+    }
+    fn step(&mut self, dt: f64) -> Result<(), RunError> {
+        Ok(self.solver.step(T::c(dt))?)
+    }
+    fn solve_static(
+        &mut self,
+        end_time: f64,
+        observe: &mut dyn FnMut(&dyn View) -> Result<(), RunError>,
+    ) -> Result<(), RunError> {
+        let meta = &self.meta;
+        let mut failure: Option<RunError> = None;
+        let mut call = |v: &dyn View, failure: &mut Option<RunError>| {
+            if failure.is_none()
+                && let Err(e) = observe(v)
+            {
+                *failure = Some(e);
+            }
+        };
+        match &meta.scene.solver {
+            sm::Solver::DynamicRelaxation(o) => {
+                let opts = Adr {
+                    tolerance: o.tolerance,
+                    max_iterations: o.max_iterations as usize,
+                    load_steps: o.load_steps as usize,
+                };
+                self.solver.solve_adr(&opts, end_time, |p| {
+                    let v = PdView {
+                        solver: p.solver,
+                        meta,
+                        displacement: Some(p.displacement),
+                        iteration: Some(p.iteration as u64),
+                    };
+                    call(&v, &mut failure);
+                })?;
+            }
+            sm::Solver::QuasiStatic(o) => {
+                let opts = QuasiStatic {
+                    increments: o.load_steps as usize,
+                    tolerance: o.newton_tolerance,
+                    max_newton: o.max_newton_iterations as usize,
+                    linear_tolerance: o.krylov_tolerance,
+                    max_linear: o.max_krylov_iterations as usize,
+                };
+                self.solver.solve_quasi_static(&opts, end_time, |s| {
+                    let v = PdView {
+                        solver: s,
+                        meta,
+                        displacement: None,
+                        iteration: None,
+                    };
+                    call(&v, &mut failure);
+                })?;
+            }
+            sm::Solver::Explicit(_) => {
+                return Err(RunError::Solver("solve_static on an explicit scene".into()));
+            }
+        }
+        failure.map_or(Ok(()), Err)
+    }
+    fn save(&self, out: &mut Vec<u8>) {
+        // The stable-step vote first (NaN: not yet found), so that a restarted run takes the
+        // very steps of the interrupted one.
+        out.extend_from_slice(&self.vote.unwrap_or(f64::NAN).to_bits().to_le_bytes());
+        self.solver.save_state(out);
+    }
+    fn restore(&mut self, input: &mut &[u8]) -> Result<(), RunError> {
+        let Some((head, rest)) = input.split_first_chunk::<8>() else {
+            return Err(RunError::Output("checkpoint truncated".into()));
+        };
+        let vote = f64::from_bits(u64::from_le_bytes(*head));
+        *input = rest;
+        self.vote = (!vote.is_nan()).then_some(vote);
+        Ok(self.solver.restore_state(input)?)
+    }
+}
