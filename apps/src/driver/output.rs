@@ -637,7 +637,11 @@ pub fn run(
         if t + dt > end_time {
             dt = end_time - t;
         }
-        sim.step(dt)?;
+        match sim.step(dt) {
+            Ok(()) => {}
+            Err(RunError::BlowUp { what, .. }) => return Err(blow_up(sim, &mut w, what)),
+            Err(e) => return Err(e),
+        }
         taken += 1;
         if let Some(nf) = sim.non_finite() {
             let what = format!(

@@ -422,7 +422,21 @@ where
         Ok(vec![("peridynamics", vote)])
     }
     fn step(&mut self, dt: f64) -> Result<(), RunError> {
-        Ok(self.solver.step(T::c(dt))?)
+        match self.solver.step(T::c(dt)) {
+            Ok(()) => Ok(()),
+            // A particle turned inside out (det F ≤ 0) is how an instability often shows
+            // first in a solid: a blow-up, reported as such.
+            Err(pd_core::PdError::Material {
+                particle,
+                step,
+                source,
+            }) => Err(RunError::BlowUp {
+                step,
+                time: self.solver.time(),
+                what: format!("material update of particle {particle} failed: {source}"),
+            }),
+            Err(e) => Err(e.into()),
+        }
     }
     fn solve_static(
         &mut self,

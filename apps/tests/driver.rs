@@ -1,0 +1,329 @@
+//! The driver of `pdsph run` (issue 7): it builds only the stages a scene declares (counted),
+//! a restarted run is bitwise the uninterrupted one, and the guard stops a blow-up with the
+//! step, time, particle and field named, a last frame and exit code 3.
+
+use pdsph_apps::driver::{self, RunError, RunOptions, Simulation};
+use pdsph_io::scene::{Scene, SceneSource};
+use std::path::{Path, PathBuf};
+
+/// A small block of soil (6 × 6 × 12 particles) pushed on its top, fixed at its base.
+fn block(material: &str, effects: &str, time: &str) -> String {
+    format!(
+        r#"
+schema = 1
+name = "block"
+precision = "f64"
+dimension = 3
+[lattice]
+spacing = 0.1
+[materials.soil]
+{material}
+[bodies.block]
+material = "soil"
+geometry = {{ box = {{ min = [0.0, 0.0, 0.0], max = [0.6, 0.6, 1.2] }} }}
+horizon_ratio = 3.015
+{effects}
+[boundaries.bottom]
+region = {{ box = {{ min = [-inf, -inf, -inf], max = [inf, inf, 0.1] }} }}
+condition = "fixed"
+[loads.top]
+region = {{ box = {{ min = [-inf, -inf, 1.1], max = [inf, inf, inf] }} }}
+kind = {{ pressure = {{ magnitude = 2.0e5, direction = [0.0, 0.0, -1.0], area = 0.36 }} }}
+time_function = {{ ramp = {{ duration = 2e-3 }} }}
+[solver.explicit]
+unstable_dt = "warn"
+[time]
+{time}
+[output.vtk]
+every = 20
+fields = ["displacement", "velocity", "stress"]
+[output.series]
+every = 5
+quantities = ["kinetic_energy", "strain_energy", "external_work", "energy_balance", "linear_momentum"]
+[output.probes.top]
+position = [0.35, 0.35, 1.15]
+fields = ["displacement", "velocity"]
+"#
+    )
+}
+
+const ELASTIC: &str =
+    "elastic = { density = 1800.0, youngs_modulus = 98454200.0, poisson_ratio = 0.25 }";
+const DP: &str = "drucker_prager = { density = 1800.0, youngs_modulus = 98454200.0, poisson_ratio = 0.25, \
+     friction_angle = 0.5, dilation_angle = 0.2, cohesion = 2.0e4, beta = -1.0 }";
+const DP_EFFECTS: &str =
+    "[effects.plasticity]\n[effects.artificial_viscosity]\nalpha = 1.0\nbeta = 2.0";
+const STEPS: &str = "dt = 1e-5\nsteps = 60";
+
+/// A small ball of TNT products (JWL) expanding into vacuum, with variable h (so the
+/// neighbour list is rebuilt as it grows).
+fn gas_ball(steps: u64) -> String {
+    format!(
+        r#"
+schema = 1
+name = "ball"
+precision = "f64"
+dimension = 3
+[lattice]
+spacing = 0.005
+origin = [0.0, 0.0, 0.0]
+[materials.tnt.jwl]
+reference_density = 1630.0
+a = 371.2e9
+b = 3.231e9
+r1 = 4.15
+r2 = 0.95
+omega = 0.30
+detonation_energy = 7.0e9
+[bodies.ball]
+material = "tnt"
+geometry = {{ sphere = {{ centre = [0.0, 0.0, 0.0], radius = 0.02 }} }}
+smoothing_length_ratio = 1.5
+initial = {{ density = 1630.0, specific_internal_energy = 4.29e6 }}
+sph = {{ density = "continuity", kernel_correction = true, variable_smoothing_length = true }}
+[effects.artificial_viscosity]
+alpha = 1.0
+beta = 2.0
+[solver.explicit]
+[time]
+cfl = 0.3
+steps = {steps}
+[output.vtk]
+every = 20
+fields = ["velocity", "pressure", "density"]
+[output.series]
+every = 5
+quantities = ["kinetic_energy", "internal_energy", "energy_balance", "linear_momentum"]
+"#
+    )
+}
+
+fn scene(text: &str) -> Scene {
+    Scene::from_source(SceneSource::from_text("test.toml", text)).expect("valid scene")
+}
+
+fn build(s: &Scene) -> Box<dyn Simulation> {
+    driver::build(s, &s.cases[0]).expect("builds")
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pdsph-driver-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn state(sim: &dyn Simulation) -> Vec<u8> {
+    let mut v = Vec::new();
+    sim.save(&mut v);
+    v
+}
+
+#[test]
+fn a_peridynamic_scene_builds_no_sph_machinery_and_an_elastic_one_no_return_mapping() {
+    let s = scene(&block(ELASTIC, "", STEPS));
+    let mut sim = build(&s);
+    let info = sim.info().clone();
+    assert_eq!(info.gas_particles, 0);
+    assert_eq!(info.gas_model, "none");
+    assert_eq!(info.pd_particles, 432);
+    assert!(info.bond_entries > 0);
+    // The elastic material is the linear elastic model: its update has no return mapping.
+    assert_eq!(info.material_model, "elastic");
+    assert!(
+        !info.stages.iter().any(|s| s.starts_with("plasticity")),
+        "{:?}",
+        info.stages
+    );
+    assert!(
+        !info
+            .stages
+            .iter()
+            .any(|s| s.starts_with("artificial_viscosity"))
+    );
+    let summary = driver::run(
+        &s,
+        &s.cases[0],
+        sim.as_mut(),
+        &RunOptions::new(out_dir("pd")),
+    )
+    .unwrap();
+    assert!(summary.finished);
+    assert_eq!(summary.steps, 60);
+    // No SPH neighbour list was ever built.
+    assert_eq!(sim.sph_list_builds(), 0);
+
+    // A Drucker–Prager material without [effects.plasticity] is elastic too.
+    let s = scene(&block(DP, "", STEPS));
+    assert_eq!(build(&s).info().material_model, "elastic");
+    // With it, the return mapping is compiled in, and the viscosity stage is built.
+    let s = scene(&block(DP, DP_EFFECTS, STEPS));
+    let info = build(&s).info().clone();
+    assert_eq!(info.material_model, "drucker-prager");
+    assert!(
+        info.stages.iter().any(|s| s.starts_with("plasticity")),
+        "{:?}",
+        info.stages
+    );
+    assert!(
+        info.stages
+            .iter()
+            .any(|s| s.starts_with("artificial_viscosity")),
+        "{:?}",
+        info.stages
+    );
+}
+
+#[test]
+fn a_gas_scene_allocates_no_bonds() {
+    let s = scene(&gas_ball(40));
+    let mut sim = build(&s);
+    let info = sim.info().clone();
+    assert_eq!(info.pd_particles, 0);
+    assert_eq!(info.bond_entries, 0);
+    assert_eq!(info.material_model, "none");
+    assert!(info.gas_particles > 100, "{info:?}");
+    driver::run(
+        &s,
+        &s.cases[0],
+        sim.as_mut(),
+        &RunOptions::new(out_dir("gas")),
+    )
+    .unwrap();
+    assert!(sim.sph_list_builds() > 0);
+}
+
+/// Runs `text` straight through, then interrupted at `stop` steps and restarted; the final
+/// states, the series and the frame collections must be identical.
+fn restart_is_bitwise(text: &str, name: &str, stop: u64) {
+    let s = scene(text);
+    let c = &s.cases[0];
+    let a_dir = out_dir(&format!("{name}-straight"));
+    let mut a = build(&s);
+    let mut opts = RunOptions::new(&a_dir);
+    opts.checkpoint_every = Some(20);
+    let sa = driver::run(&s, c, a.as_mut(), &opts).unwrap();
+    assert!(sa.finished);
+
+    let b_dir = out_dir(&format!("{name}-restarted"));
+    let mut b = build(&s);
+    let mut opts = RunOptions::new(&b_dir);
+    opts.checkpoint_every = Some(20);
+    opts.max_steps = Some(stop);
+    let sb = driver::run(&s, c, b.as_mut(), &opts).unwrap();
+    assert!(!sb.finished);
+    assert_eq!(sb.steps, stop);
+    drop(b);
+    // A fresh process would build the simulation anew and restore the checkpoint.
+    let mut b = build(&s);
+    opts.max_steps = None;
+    opts.restart = true;
+    let sb = driver::run(&s, c, b.as_mut(), &opts).unwrap();
+    assert!(sb.finished);
+    assert_eq!(sa.steps, sb.steps);
+    assert_eq!(sa.time.to_bits(), sb.time.to_bits());
+    assert!(
+        state(a.as_ref()) == state(b.as_ref()),
+        "{name}: final states differ"
+    );
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert_eq!(
+        read(&a_dir, "series.csv"),
+        read(&b_dir, "series.csv"),
+        "{name}: series differ"
+    );
+    assert_eq!(read(&a_dir, "frames.pvd"), read(&b_dir, "frames.pvd"));
+    let last = pdsph_io::vtk::read_pvd(a_dir.join("frames.pvd"))
+        .unwrap()
+        .pop()
+        .unwrap()
+        .1;
+    assert_eq!(
+        std::fs::read(a_dir.join(&last)).unwrap(),
+        std::fs::read(b_dir.join(&last)).unwrap(),
+        "{name}: last frames differ"
+    );
+}
+
+#[test]
+fn a_restarted_peridynamic_run_is_bitwise_the_uninterrupted_one() {
+    restart_is_bitwise(&block(DP, DP_EFFECTS, STEPS), "pd", 27);
+}
+
+#[test]
+fn a_restarted_gas_run_is_bitwise_the_uninterrupted_one() {
+    restart_is_bitwise(&gas_ball(60), "gas", 33);
+}
+
+#[test]
+fn a_restart_from_another_scene_is_refused() {
+    let s = scene(&block(ELASTIC, "", STEPS));
+    let dir = out_dir("other");
+    let mut opts = RunOptions::new(&dir);
+    opts.max_steps = Some(5);
+    driver::run(&s, &s.cases[0], build(&s).as_mut(), &opts).unwrap();
+    let other = scene(&block(DP, DP_EFFECTS, STEPS));
+    opts.restart = true;
+    let e = driver::run(&other, &other.cases[0], build(&other).as_mut(), &opts).unwrap_err();
+    assert!(e.to_string().contains("another scene"), "{e}");
+}
+
+/// Twice the critical step (the scene allows it with a warning): the run must be stopped.
+fn unstable() -> String {
+    block(ELASTIC, "", "dt = 1e-3\nsteps = 2000")
+}
+
+#[test]
+fn the_guard_stops_a_blow_up_with_step_field_and_a_last_frame() {
+    let s = scene(&unstable());
+    let dir = out_dir("blowup");
+    let e = driver::run(&s, &s.cases[0], build(&s).as_mut(), &RunOptions::new(&dir)).unwrap_err();
+    let RunError::BlowUp { step, time, what } = &e else {
+        panic!("expected a blow-up, got {e}");
+    };
+    assert!(*step > 0 && *step < 2000, "{e}");
+    assert!(*time > 0.0);
+    assert!(
+        what.contains("non-finite")
+            || what.contains("energy balance moved")
+            || what.contains("material update of particle"),
+        "{what}"
+    );
+    assert!(what.contains("last frame"), "{what}");
+    let frames = pdsph_io::vtk::read_pvd(dir.join("blowup.pvd")).unwrap();
+    assert_eq!(frames.len(), 1);
+}
+
+#[test]
+fn the_energy_guard_fires_at_its_threshold() {
+    // A stable run whose energy balance moves only by the integrator's error: it passes with
+    // the default threshold and stops when the threshold is set below that error.
+    let s = scene(&block(ELASTIC, "", "dt = 1e-5\nsteps = 200"));
+    let mut opts = RunOptions::new(out_dir("energy-ok"));
+    driver::run(&s, &s.cases[0], build(&s).as_mut(), &opts).unwrap();
+    opts.out = out_dir("energy-jump");
+    opts.energy_jump = 1e-12;
+    let e = driver::run(&s, &s.cases[0], build(&s).as_mut(), &opts).unwrap_err();
+    assert!(e.to_string().contains("energy balance moved"), "{e}");
+}
+
+#[test]
+fn pdsph_run_exits_3_on_a_blow_up() {
+    let dir = out_dir("exit3");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("unstable.toml");
+    std::fs::write(&file, unstable()).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_pdsph"))
+        .args([
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--threads",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(err.contains("blow-up at step"), "{err}");
+}
