@@ -5,8 +5,12 @@
 //! - mass m = ρ V with V the generated volume; h = `smoothing_length_ratio` × Δ; with
 //!   `sph.variable_smoothing_length` the smoothing length follows h = η (m/ρ)^(1/D) with
 //!   η = `smoothing_length_ratio`, else it stays fixed;
-//! - `initial.pressure` is turned into e through the EOS (ideal gas: e = p / ((γ − 1) ρ));
-//!   a JWL body starts at ρ₀ and e₀ = E₀/ρ₀ unless the scene gives others;
+//! - `initial.pressure` is turned into e through the EOS (ideal gas: e = p / ((γ − 1) ρ),
+//!   JWL: e = (p − f(V)) / (ω ρ)); a JWL body starts at ρ₀ and e₀ = E₀/ρ₀ unless the scene
+//!   gives others;
+//! - `chemical_energy` is Σ m e₀ F with F the burn fraction (1 without a programmed burn): the
+//!   programmed burn keeps the chemical energy in e from the start and releases it by scaling
+//!   the pressure, so the energy balance is kinetic + internal with nothing subtracted;
 //! - plane walls with axis-aligned normals become the solver's mirror walls, a periodic
 //!   `[domain]` its periodic axes; cylinders are refused;
 //! - `time.cfl` is the Courant number of the solver's step control; `time.dt` a fixed step.
@@ -95,12 +99,11 @@ where
         let e = match (init.specific_internal_energy, init.pressure, &eos) {
             (Some(e), _, _) => e,
             (None, Some(p), AnyEos::Ideal(g)) => p / ((g.gamma().to_f64() - 1.0) * rho),
-            (None, Some(_), AnyEos::Jwl(_)) => {
-                return Err(unsupported(format!(
-                    "bodies.{}.initial.pressure for a JWL gas (give specific_internal_energy)",
-                    bodies[k].0
-                )));
-            }
+            (None, Some(p), AnyEos::Jwl(_)) => match material {
+                // JWL is linear in e: e = (p − f(V)) / (ω ρ).
+                sm::Material::Jwl(m) => pdsph_io::scene::eos::jwl_energy(m, rho, p),
+                _ => unreachable!("a JWL EOS comes from a JWL material"),
+            },
             (None, None, _) => match jwl {
                 Some(p) => p.e0 / p.rho0,
                 None => {
@@ -261,6 +264,7 @@ where
         Ok(Box::new(GasSim { solver, meta, info }))
     }
     let meta = GasMeta {
+        e0: gas.e.iter().map(|e| e.to_f64()).collect(),
         x0,
         body_of,
         scene: s.clone(),
@@ -300,6 +304,8 @@ where
 
 struct GasMeta<T: Real, const D: usize> {
     x0: Vec<SVector<T, D>>,
+    /// Initial specific internal energies (J/kg), for the chemical energy released.
+    e0: Vec<f64>,
     body_of: Vec<u32>,
     scene: sm::SceneFile,
     support: f64,
@@ -415,6 +421,17 @@ where
             Quantity::LinearMomentum => d.momentum.to_vec(),
             Quantity::MaxSpeed => vec![p.v.iter().map(|v| v.norm().to_f64()).fold(0.0, f64::max)],
             Quantity::TimeStep => vec![d.dt],
+            Quantity::ChemicalEnergy => {
+                let f = self.solver.burn_fraction();
+                vec![
+                    (0..p.len())
+                        .map(|i| {
+                            let fi = f.map_or(1.0, |f| f[i].to_f64());
+                            p.m[i].to_f64() * self.meta.e0[i] * fi
+                        })
+                        .sum(),
+                ]
+            }
             Quantity::GasMeanPressure => {
                 let (mut num, mut den) = (0.0, 0.0);
                 for i in 0..p.len() {
@@ -468,7 +485,6 @@ where
             Quantity::ViscousDissipation
             | Quantity::DampingDissipation
             | Quantity::ExternalWork
-            | Quantity::ChemicalEnergy
             | Quantity::MinPairDistance => {
                 return Err(RunError::Unsupported(format!(
                     "series quantity {:?} for gas runs",
