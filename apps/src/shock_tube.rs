@@ -187,7 +187,7 @@ impl GasRun for One<'_> {
         // not exactly ρ (1.0042 for the cubic spline at η = 1.5): scale the masses so that the
         // initial summed density is the prescribed one.
         if c.solver.density == DensityForm::Summation {
-            let q = lattice_sum::<T, K>(&kernel, c.h_over_dx);
+            let q = Kernel::<T, 1>::lattice_sum(&kernel, c.h_over_dx);
             for m in &mut p.m {
                 *m /= T::c(q);
             }
@@ -218,15 +218,6 @@ impl GasRun for One<'_> {
         prof.sort_by(|a, b| a.x.total_cmp(&b.x));
         Ok((prof, steps, wall, drift))
     }
-}
-
-/// Σ_j W(|j|Δ, ηΔ) Δ over an infinite 1D lattice of unit spacing (self included).
-fn lattice_sum<T: Real, K: Kernel<T, 1>>(kernel: &K, eta: f64) -> f64 {
-    let h = T::c(eta);
-    let reach = (kernel.support_radius(h).to_f64()).ceil() as i64 + 1;
-    (-reach..=reach)
-        .map(|j| kernel.w(T::c(j.abs() as f64), h).to_f64())
-        .sum()
 }
 
 /// Runs one resolution.

@@ -37,6 +37,27 @@ pub trait Kernel<T: Real, const D: usize>: Copy + Send + Sync + core::fmt::Debug
     /// W(r, h).
     fn w(&self, r: T, h: T) -> T;
 
+    /// Σ_j W(|j|, η) over the infinite cubic lattice of unit spacing, self included: the
+    /// summation density of a lattice of spacing Δ, masses ρ Δ^D and h = η Δ is ρ times this
+    /// (1.0042 for the cubic spline in 1D at η = 1.5, not exactly 1). Scenes divide the masses
+    /// by it so that summation density starts at the prescribed ρ. Summed in f64.
+    fn lattice_sum(&self, eta: f64) -> f64 {
+        let h = T::c(eta);
+        let reach = self.support_radius(h).to_f64().ceil() as i64 + 1;
+        let side = (2 * reach + 1) as usize;
+        let mut sum = 0.0;
+        for mut k in 0..side.pow(D as u32) {
+            let mut r2 = 0.0;
+            for _ in 0..D {
+                let j = (k % side) as i64 - reach;
+                k /= side;
+                r2 += (j * j) as f64;
+            }
+            sum += self.w(T::c(r2.sqrt()), h).to_f64();
+        }
+        sum
+    }
+
     /// dW/dr at (r, h).
     fn dw_dr(&self, r: T, h: T) -> T;
 

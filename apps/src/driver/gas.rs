@@ -2,7 +2,8 @@
 //!
 //! Mapping from the scene (choices stated in `docs/scene-format.md` too):
 //! - every gas body must use the same material and kernel (one EOS per run for now);
-//! - mass m = ρ V with V the generated volume; h = `smoothing_length_ratio` × Δ; with
+//! - mass m = ρ V with V the generated volume (divided by the kernel's lattice sum with
+//!   summation density, so that it starts at ρ); h = `smoothing_length_ratio` × Δ; with
 //!   `sph.variable_smoothing_length` the smoothing length follows h = η (m/ρ)^(1/D) with
 //!   η = `smoothing_length_ratio`, else it stays fixed;
 //! - `initial.pressure` is turned into e through the EOS (ideal gas: e = p / ((γ − 1) ρ),
@@ -132,6 +133,20 @@ where
             gas.e.push(T::c(e));
             gas.h.push(T::c(ratio * report.spacing));
             body_of.push(k as u32);
+        }
+    }
+
+    // With summation density a lattice of spacing Δ and masses ρ Δ^D sums to ρ times the
+    // kernel's lattice sum at h/Δ = η, not ρ: divide the masses by it so that the run starts at
+    // the prescribed density (interior particles; free surfaces sum to less).
+    if first.sph.density == sm::DensityUpdate::Summation {
+        let q = match kernel_kind {
+            sm::KernelKind::CubicSpline => Kernel::<T, D>::lattice_sum(&CubicSpline, ratio),
+            sm::KernelKind::WendlandC2 => Kernel::<T, D>::lattice_sum(&WendlandC2, ratio),
+            sm::KernelKind::Gaussian => Kernel::<T, D>::lattice_sum(&Gaussian::default(), ratio),
+        };
+        for m in &mut gas.m {
+            *m /= T::c(q);
         }
     }
 
