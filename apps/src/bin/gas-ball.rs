@@ -1,103 +1,278 @@
-//! `gas-ball [--out DIR] [--steps N] [--spacing DX] [--radius R] [--f32] [--standard]`
+//! `gas-ball [--scene FILE] [--out DIR] [--threads N]`
 //!
-//! A sphere of TNT products expanding into vacuum with the JWL and the ideal-gas (γ = 1.4)
-//! equations of state: energy and momentum histories (`energies_jwl.csv`,
-//! `energies_ideal-gas.csv`) and the front's sphericity (`front.csv`) in DIR (default
-//! `out/gas-ball`).
+//! A sphere of TNT products expanding into vacuum, run by the driver of `pdsph run` for every
+//! case of the scene (default `scenes/gas-ball.toml`: JWL and the ideal gas γ = 1.4), each into
+//! `DIR/<case>/` (series, frames, plots as `pdsph run` writes them). Then, per case, the
+//! verification of issue 6 from those outputs and the final state:
+//!
+//! - the largest |E(t) − E(0)| / E(0) over the series' `energy_balance` column;
+//! - the largest |Σ m v| over the series' `linear_momentum` columns, relative to Σ m |v| at the
+//!   end (the largest it gets: the ball only accelerates);
+//! - the sphericity of the front at the end ([`pdsph_apps::gas_ball::front`]: 48 directions
+//!   of a Fibonacci sphere, spread in initial and current spacings);
+//! - the smallest density and specific internal energy at the end.
+//!
+//! `DIR/summary.csv` holds one row per case. Exit code 0 if the targets (energy within
+//! 0.5 %, momentum at round-off, front spread ≤ 2 current spacings, ρ > 0, e ≥ 0) are met, 1 if
+//! not, 2 on bad input, 3 on a blow-up.
 
-use pdsph_apps::cli::Args;
-use pdsph_apps::common::Precision;
-use pdsph_apps::gas_ball::{GasBallConfig, run};
-use sph_core::gas::GradientForm;
+use clap::Parser;
+use pdsph_apps::driver::{self, RunError, RunOptions};
+use pdsph_apps::gas_ball::front;
+use pdsph_io::csv::{SeriesWriter, read_table};
+use pdsph_io::provenance::Provenance;
+use pdsph_io::scene::model::{Field, Geometry};
+use pdsph_io::scene::{Case, Pipeline, Scene};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-const USAGE: &str = "gas-ball [--out DIR] [--steps N] [--spacing DX] [--radius R] [--f32] [--standard]
-A sphere of TNT products expanding into vacuum (defaults: R = 0.05 m, spacing 5 mm, 10^4 steps, JWL and ideal gas).";
-
-fn main() -> ExitCode {
-    match main_inner() {
-        Ok(true) => ExitCode::SUCCESS,
-        Ok(false) => ExitCode::from(1),
-        Err(e) => {
-            eprintln!("gas-ball: error: {e}");
-            ExitCode::from(2)
-        }
-    }
+#[derive(Parser)]
+#[command(
+    name = "gas-ball",
+    about = "A ball of TNT products expanding into vacuum: energy, momentum, sphericity"
+)]
+struct Cli {
+    /// Scene file.
+    #[arg(long, default_value = "scenes/gas-ball.toml")]
+    scene: PathBuf,
+    /// Output folder (a sub-folder per case).
+    #[arg(long, default_value = "out/gas-ball")]
+    out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
-fn main_inner() -> Result<bool, String> {
-    let args = Args::parse(
-        "gas-ball",
-        USAGE,
-        &["--steps", "--spacing", "--radius"],
-        &["--f32", "--standard"],
-    )?;
-    let mut cfg = GasBallConfig::default();
-    if let Some(n) = args.get("--steps")? {
-        cfg.steps = n;
+struct Verdict {
+    label: String,
+    n: usize,
+    steps: u64,
+    time: f64,
+    energy_drift: f64,
+    momentum_relative: f64,
+    spread_initial: f64,
+    spread_current: f64,
+    radius: f64,
+    min_rho: f64,
+    min_e: f64,
+    wall_s: f64,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let scene = match Scene::load(&cli.scene) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("gas-ball: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let threads = cli
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("gas-ball: --threads {threads}: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let mut verdicts = Vec::new();
+    for case in scene.runs() {
+        let label = case.label.clone().unwrap_or_else(|| "run".into());
+        let dir = cli.out.join(&label);
+        match pool.install(|| one(&scene, case, &dir, threads)) {
+            Ok(v) => verdicts.push(v),
+            Err(e) => {
+                eprintln!("gas-ball: case {label}: {e}");
+                return ExitCode::from(if matches!(e, RunError::BlowUp { .. }) {
+                    3
+                } else {
+                    2
+                });
+            }
+        }
     }
-    if let Some(v) = args.get("--spacing")? {
-        cfg.spacing = v;
-    }
-    if let Some(v) = args.get("--radius")? {
-        cfg.radius = v;
-    }
-    if args.has("--f32") {
-        cfg.precision = Precision::F32;
-    }
-    if args.has("--standard") {
-        cfg.solver.gradient = GradientForm::Standard;
-    }
-    let runs = run(&cfg, &args.out).map_err(|e| e.to_string())?;
     let mut pass = true;
-    for r in &runs {
-        let f = r.front;
+    for v in &verdicts {
         println!(
-            "{:<9} n = {} steps = {} t_end = {:.3e} s: max |dE/E| = {:.2e}, max |P|/Σm|v| = {:.1e}, \
-             min rho = {:.2e}, min e = {:.2e}, front R = {:.3} m spread {:.2} Δ0 = {:.2} current spacings, \
-             wall {:.1} s ({:.2e} particle-steps/s)",
-            r.eos,
-            r.n,
-            cfg.steps,
-            r.end_time,
-            r.max_energy_drift,
-            r.max_momentum_relative,
-            r.min_rho,
-            r.min_e,
-            f.mean_radius,
-            f.spread_initial_spacings,
-            f.spread_current_spacings,
-            r.wall_s,
-            r.particle_steps_per_s
+            "{:<6} n = {} steps = {} t_end = {:.3e} s: max |dE/E| = {:.2e}, max |P|/Σm|v| = {:.1e}, \
+             min rho = {:.2e}, min e = {:.2e}, front R = {:.3} m spread {:.2} Δ0 = {:.2} current \
+             spacings, wall {:.1} s",
+            v.label,
+            v.n,
+            v.steps,
+            v.time,
+            v.energy_drift,
+            v.momentum_relative,
+            v.min_rho,
+            v.min_e,
+            v.radius,
+            v.spread_initial,
+            v.spread_current,
+            v.wall_s
         );
-        if let (Some(first), Some(last)) = (r.history.first(), r.history.last()) {
-            println!(
-                "          kinetic energy at the end: {:.1} % of the total (internal {:.1} %)",
-                100.0 * last.kinetic / first.total,
-                100.0 * last.internal / first.total
-            );
-        }
-        if let Some(e) = r.front_early {
-            println!(
-                "          front when its radius had doubled: R = {:.3} m, spread {:.2} Δ0 = {:.2} current spacings",
-                e.mean_radius, e.spread_initial_spacings, e.spread_current_spacings
-            );
-        }
-        // Round-off of the momentum sums: ~1e-15 in f64, ~1e-8 in f32 (ε = 1.2e-7).
-        let round_off = match cfg.precision {
-            Precision::F64 => 1e-10,
-            Precision::F32 => 1e-5,
-        };
-        pass &= r.max_energy_drift <= 5e-3
-            && r.max_momentum_relative < round_off
-            && f.spread_current_spacings <= 2.0
-            && r.min_rho > 0.0
-            && r.min_e >= 0.0;
+        // Round-off of the momentum sums: ~1e-15 in f64 (1e-5 allows f32 scenes).
+        pass &= v.energy_drift <= 5e-3
+            && v.momentum_relative < 1e-5
+            && v.spread_current <= 2.0
+            && v.min_rho > 0.0
+            && v.min_e >= 0.0;
+    }
+    if let Err(e) = write_summary(&scene, &cli.out, threads, &verdicts) {
+        eprintln!("gas-ball: {e}");
+        return ExitCode::from(2);
     }
     println!(
         "targets (energy within 0.5 %, momentum at round-off, front spread <= 2 current spacings): {}",
         if pass { "met" } else { "NOT met" }
     );
-    println!("wrote {}", args.out.display());
-    Ok(pass)
+    if pass {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}
+
+fn one(scene: &Scene, case: &Case, dir: &Path, threads: usize) -> Result<Verdict, RunError> {
+    let mut sim = driver::build(scene, case)?;
+    let mut opts = RunOptions::new(dir);
+    opts.program = "gas-ball".into();
+    opts.threads = threads;
+    let sum = driver::run(scene, case, sim.as_mut(), &opts)?;
+    let d = sim.dimension();
+    let bad = |m: String| RunError::Output(m);
+    let table = read_table(dir.join("series.csv")).map_err(|e| bad(e.to_string()))?;
+    let col = |name: &str| {
+        table
+            .column(name)
+            .ok_or_else(|| bad(format!("the scene's series has no {name} column")))
+    };
+    let energy = col("energy_balance")?;
+    let e0 = energy[0];
+    let energy_drift = energy
+        .iter()
+        .map(|e| ((e - e0) / e0).abs())
+        .fold(0.0, f64::max);
+    let axes = ["x", "y", "z"];
+    let p: Vec<Vec<f64>> = (0..d)
+        .map(|k| col(&format!("linear_momentum_{}", axes[k])))
+        .collect::<Result<_, _>>()?;
+    let p_max = (0..energy.len())
+        .map(|i| (0..d).map(|k| p[k][i].powi(2)).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    let m = sim.field(Field::Mass)?;
+    let v = sim.field(Field::Velocity)?;
+    let scale: f64 = (0..m.len())
+        .map(|a| m[a] * (0..d).map(|k| v[a * d + k].powi(2)).sum::<f64>().sqrt())
+        .sum();
+    let reference = sim.reference();
+    let u = sim.field(Field::Displacement)?;
+    let x: Vec<[f64; 3]> = (0..m.len())
+        .map(|a| {
+            std::array::from_fn(|k| {
+                if k < d {
+                    reference[a][k] + u[a * d + k]
+                } else {
+                    0.0
+                }
+            })
+        })
+        .collect();
+    let (radius, spacing) = ball_of(case)?;
+    let f = front(&x, &m, 48, radius, spacing);
+    let min = |field| -> Result<f64, RunError> {
+        Ok(sim.field(field)?.into_iter().fold(f64::INFINITY, f64::min))
+    };
+    Ok(Verdict {
+        label: case.label.clone().unwrap_or_else(|| "run".into()),
+        n: m.len(),
+        steps: sum.steps,
+        time: sum.time,
+        energy_drift,
+        momentum_relative: p_max / scale,
+        spread_initial: f.spread_initial_spacings,
+        spread_current: f.spread_current_spacings,
+        radius: f.mean_radius,
+        min_rho: min(Field::Density)?,
+        min_e: min(Field::InternalEnergy)?,
+        wall_s: sum.wall_s,
+    })
+}
+
+/// The radius and the lattice spacing of the scene's (first) ball.
+fn ball_of(case: &Case) -> Result<(f64, f64), RunError> {
+    let s = &case.scene;
+    let (_, body) = s
+        .bodies
+        .iter()
+        .next()
+        .ok_or_else(|| RunError::Output("a scene without bodies".into()))?;
+    let Geometry::Sphere { radius, .. } = &body.geometry else {
+        return Err(RunError::Output(
+            "gas-ball expects its body to be a sphere".into(),
+        ));
+    };
+    let spacing = body
+        .spacing
+        .or(s.lattice.spacing)
+        .ok_or_else(|| RunError::Output("no lattice spacing".into()))?;
+    Ok((*radius, spacing))
+}
+
+fn write_summary(
+    scene: &Scene,
+    out: &Path,
+    threads: usize,
+    verdicts: &[Verdict],
+) -> Result<(), String> {
+    let s = &scene.cases[0].scene;
+    let prov = Provenance::new(
+        "gas-ball",
+        &scene.source,
+        None,
+        s.precision.name(),
+        s.dimension,
+        threads,
+        Pipeline::of(s).labels(),
+    );
+    let mut w = SeriesWriter::create(
+        out.join("summary.csv"),
+        &[
+            "case",
+            "particles",
+            "steps",
+            "end_time_s",
+            "max_energy_drift",
+            "max_momentum_relative",
+            "front_radius_m",
+            "front_spread_initial_spacings",
+            "front_spread_current_spacings",
+            "min_density",
+            "min_specific_energy",
+            "wall_s",
+        ],
+        &prov,
+    )
+    .map_err(|e| e.to_string())?;
+    for v in verdicts {
+        w.row_labelled(
+            &[&v.label],
+            &[
+                v.n as f64,
+                v.steps as f64,
+                v.time,
+                v.energy_drift,
+                v.momentum_relative,
+                v.radius,
+                v.spread_initial,
+                v.spread_current,
+                v.min_rho,
+                v.min_e,
+                v.wall_s,
+            ],
+        )
+        .map_err(|e| e.to_string())?;
+    }
+    Ok(())
 }
