@@ -17,12 +17,14 @@
 //! not, 2 on bad input, 3 on a blow-up.
 
 use clap::Parser;
-use pdsph_apps::driver::{self, RunError, RunOptions};
+use pdsph_apps::driver::RunError;
+use pdsph_apps::driver::cases::{CaseRun, SceneRuns, run_cases, series_column};
 use pdsph_apps::gas_ball::front;
-use pdsph_io::csv::{SeriesWriter, read_table};
+use pdsph_io::csv::SeriesWriter;
 use pdsph_io::provenance::Provenance;
+use pdsph_io::scene::Case;
+use pdsph_io::scene::Pipeline;
 use pdsph_io::scene::model::{Field, Geometry};
-use pdsph_io::scene::{Case, Pipeline, Scene};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -44,7 +46,6 @@ struct Cli {
 }
 
 struct Verdict {
-    label: String,
     n: usize,
     steps: u64,
     time: f64,
@@ -60,46 +61,19 @@ struct Verdict {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let scene = match Scene::load(&cli.scene) {
-        Ok(s) => s,
+    let runs = match run_cases(&cli.scene, &cli.out, cli.threads, "gas-ball", verify) {
+        Ok(r) => r,
         Err(e) => {
             eprintln!("gas-ball: {e}");
-            return ExitCode::from(2);
+            return e.exit_code();
         }
     };
-    let threads = cli
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("gas-ball: --threads {threads}: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    let mut verdicts = Vec::new();
-    for case in scene.runs() {
-        let label = case.label.clone().unwrap_or_else(|| "run".into());
-        let dir = cli.out.join(&label);
-        match pool.install(|| one(&scene, case, &dir, threads)) {
-            Ok(v) => verdicts.push(v),
-            Err(e) => {
-                eprintln!("gas-ball: case {label}: {e}");
-                return ExitCode::from(if matches!(e, RunError::BlowUp { .. }) {
-                    3
-                } else {
-                    2
-                });
-            }
-        }
-    }
     let mut pass = true;
-    for v in &verdicts {
+    for (label, v) in &runs.results {
         println!(
-            "{:<6} n = {} steps = {} t_end = {:.3e} s: max |dE/E| = {:.2e}, max |P|/Σm|v| = {:.1e}, \
+            "{label:<6} n = {} steps = {} t_end = {:.3e} s: max |dE/E| = {:.2e}, max |P|/Σm|v| = {:.1e}, \
              min rho = {:.2e}, min e = {:.2e}, front R = {:.3} m spread {:.2} Δ0 = {:.2} current \
              spacings, wall {:.1} s",
-            v.label,
             v.n,
             v.steps,
             v.time,
@@ -119,9 +93,9 @@ fn main() -> ExitCode {
             && v.min_rho > 0.0
             && v.min_e >= 0.0;
     }
-    if let Err(e) = write_summary(&scene, &cli.out, threads, &verdicts) {
+    if let Err(e) = write_summary(&runs, &cli.out) {
         eprintln!("gas-ball: {e}");
-        return ExitCode::from(2);
+        return ExitCode::from(1);
     }
     println!(
         "targets (energy within 0.5 %, momentum at round-off, front spread <= 2 current spacings): {}",
@@ -134,21 +108,10 @@ fn main() -> ExitCode {
     }
 }
 
-fn one(scene: &Scene, case: &Case, dir: &Path, threads: usize) -> Result<Verdict, RunError> {
-    let mut sim = driver::build(scene, case)?;
-    let mut opts = RunOptions::new(dir);
-    opts.program = "gas-ball".into();
-    opts.threads = threads;
-    let sum = driver::run(scene, case, sim.as_mut(), &opts)?;
+fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
+    let sim = r.sim;
     let d = sim.dimension();
-    let bad = |m: String| RunError::Output(m);
-    let table = read_table(dir.join("series.csv")).map_err(|e| bad(e.to_string()))?;
-    let col = |name: &str| {
-        table
-            .column(name)
-            .ok_or_else(|| bad(format!("the scene's series has no {name} column")))
-    };
-    let energy = col("energy_balance")?;
+    let energy = series_column(&r.dir, "energy_balance")?;
     let e0 = energy[0];
     let energy_drift = energy
         .iter()
@@ -156,7 +119,7 @@ fn one(scene: &Scene, case: &Case, dir: &Path, threads: usize) -> Result<Verdict
         .fold(0.0, f64::max);
     let axes = ["x", "y", "z"];
     let p: Vec<Vec<f64>> = (0..d)
-        .map(|k| col(&format!("linear_momentum_{}", axes[k])))
+        .map(|k| series_column(&r.dir, &format!("linear_momentum_{}", axes[k])))
         .collect::<Result<_, _>>()?;
     let p_max = (0..energy.len())
         .map(|i| (0..d).map(|k| p[k][i].powi(2)).sum::<f64>().sqrt())
@@ -179,16 +142,15 @@ fn one(scene: &Scene, case: &Case, dir: &Path, threads: usize) -> Result<Verdict
             })
         })
         .collect();
-    let (radius, spacing) = ball_of(case)?;
+    let (radius, spacing) = ball_of(r.case)?;
     let f = front(&x, &m, 48, radius, spacing);
     let min = |field| -> Result<f64, RunError> {
         Ok(sim.field(field)?.into_iter().fold(f64::INFINITY, f64::min))
     };
     Ok(Verdict {
-        label: case.label.clone().unwrap_or_else(|| "run".into()),
         n: m.len(),
-        steps: sum.steps,
-        time: sum.time,
+        steps: r.summary.steps,
+        time: r.summary.time,
         energy_drift,
         momentum_relative: p_max / scale,
         spread_initial: f.spread_initial_spacings,
@@ -196,7 +158,7 @@ fn one(scene: &Scene, case: &Case, dir: &Path, threads: usize) -> Result<Verdict
         radius: f.mean_radius,
         min_rho: min(Field::Density)?,
         min_e: min(Field::InternalEnergy)?,
-        wall_s: sum.wall_s,
+        wall_s: r.summary.wall_s,
     })
 }
 
@@ -220,20 +182,15 @@ fn ball_of(case: &Case) -> Result<(f64, f64), RunError> {
     Ok((*radius, spacing))
 }
 
-fn write_summary(
-    scene: &Scene,
-    out: &Path,
-    threads: usize,
-    verdicts: &[Verdict],
-) -> Result<(), String> {
-    let s = &scene.cases[0].scene;
+fn write_summary(runs: &SceneRuns<Verdict>, out: &Path) -> Result<(), String> {
+    let s = &runs.scene.cases[0].scene;
     let prov = Provenance::new(
         "gas-ball",
-        &scene.source,
+        &runs.scene.source,
         None,
         s.precision.name(),
         s.dimension,
-        threads,
+        runs.threads,
         Pipeline::of(s).labels(),
     );
     let mut w = SeriesWriter::create(
@@ -255,9 +212,9 @@ fn write_summary(
         &prov,
     )
     .map_err(|e| e.to_string())?;
-    for v in verdicts {
+    for (label, v) in &runs.results {
         w.row_labelled(
-            &[&v.label],
+            &[label],
             &[
                 v.n as f64,
                 v.steps as f64,

@@ -1,83 +1,187 @@
-//! `tnt-slab [--out DIR] [--n PARTICLES] [--t-end T] [--f32] [--standard] [--mass]`
+//! `tnt-slab [--scene FILE] [--out DIR] [--threads N]`
 //!
-//! The 0.1 m TNT slab (JWL): constant-volume detonation and a programmed burn at 6,930 m/s,
-//! probe pressure histories (`probes_constant_volume.csv`, `probes_programmed_burn.csv`) and
-//! peaks against the CJ pressure (`peaks.csv`) in DIR (default `out/tnt-slab`).
+//! The 0.1 m TNT slab (JWL) against a rigid wall, run by the driver of `pdsph run` for every
+//! case of the scene (default `scenes/tnt-slab.toml`: a programmed burn at 6,930 m/s and a
+//! constant-volume detonation), each into `DIR/<case>/` (series with the probes' pressure and
+//! density, the pressure plot). Then, per case, from the series: each probe's peak pressure and
+//! its time, against the Chapman–Jouguet pressure computed from the scene's JWL constants, and
+//! the energy drift. `DIR/peaks.csv` holds one row per case and probe. Exit code 0 if every
+//! programmed-burn case reaches the CJ pressure within 10 % at every probe, 1 if not, 2 on bad
+//! input, 3 on a blow-up.
 
-use pdsph_apps::cli::Args;
-use pdsph_apps::common::Precision;
-use pdsph_apps::tnt_slab::{Detonation, TntSlabConfig, run};
-use sph_core::gas::{GradientForm, PressureForm};
+use clap::Parser;
+use pdsph_apps::driver::RunError;
+use pdsph_apps::driver::cases::{CaseRun, run_cases, series_column};
+use pdsph_io::csv::SeriesWriter;
+use pdsph_io::provenance::Provenance;
+use pdsph_io::scene::Pipeline;
+use pdsph_io::scene::model::{Detonation, Material};
+use sph_core::JwlParams;
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-const USAGE: &str = "tnt-slab [--out DIR] [--n PARTICLES] [--t-end T] [--f32] [--standard] [--mass]
-The 0.1 m TNT slab: constant-volume detonation and programmed burn (default 2,000 particles, 20 us).";
-
-fn main() -> ExitCode {
-    match main_inner() {
-        Ok(true) => ExitCode::SUCCESS,
-        Ok(false) => ExitCode::from(1),
-        Err(e) => {
-            eprintln!("tnt-slab: error: {e}");
-            ExitCode::from(2)
-        }
-    }
+#[derive(Parser)]
+#[command(
+    name = "tnt-slab",
+    about = "The 1D TNT slab: probe pressure peaks against the Chapman–Jouguet pressure"
+)]
+struct Cli {
+    /// Scene file.
+    #[arg(long, default_value = "scenes/tnt-slab.toml")]
+    scene: PathBuf,
+    /// Output folder (a sub-folder per case).
+    #[arg(long, default_value = "out/tnt-slab")]
+    out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
-fn main_inner() -> Result<bool, String> {
-    let args = Args::parse(
-        "tnt-slab",
-        USAGE,
-        &["--n", "--t-end"],
-        &["--f32", "--standard", "--mass"],
-    )?;
-    let mut cfg = TntSlabConfig::default();
-    if let Some(n) = args.get("--n")? {
-        cfg.particles = n;
+struct Probe {
+    name: String,
+    position: f64,
+    peak: f64,
+    time: f64,
+}
+
+struct Verdict {
+    burn: bool,
+    cj_pressure: f64,
+    cj_velocity: f64,
+    probes: Vec<Probe>,
+    energy_drift: f64,
+    steps: u64,
+    wall_s: f64,
+}
+
+fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
+    let s = &r.case.scene;
+    let bad = |m: &str| RunError::Output(format!("tnt-slab: {m}"));
+    let (_, body) = s.bodies.iter().next().ok_or_else(|| bad("no body"))?;
+    let Some(Material::Jwl(j)) = s.materials.get(&body.material) else {
+        return Err(bad("the slab's material must be JWL"));
+    };
+    let cj = JwlParams {
+        rho0: j.reference_density,
+        a: j.a,
+        b: j.b,
+        r1: j.r1,
+        r2: j.r2,
+        omega: j.omega,
+        e0: j.detonation_energy,
     }
-    if let Some(t) = args.get("--t-end")? {
-        cfg.t_end = t;
-    }
-    if args.has("--f32") {
-        cfg.precision = Precision::F32;
-    }
-    if args.has("--standard") {
-        cfg.solver.gradient = GradientForm::Standard;
-    }
-    if args.has("--mass") {
-        cfg.solver.form = PressureForm::Mass;
-    }
-    let runs = run(&cfg, &args.out).map_err(|e| e.to_string())?;
-    let cj = cfg.jwl.chapman_jouguet();
-    println!(
-        "tnt-slab: {} particles, CJ state from the JWL constants: {:.2} GPa at {:.0} m/s",
-        cfg.particles,
-        cj.pressure / 1e9,
-        cj.velocity
-    );
-    let mut pass = true;
-    for r in &runs {
-        let peaks: Vec<String> = cfg
-            .probes
-            .iter()
-            .zip(&r.peaks)
-            .zip(&r.peak_times)
-            .map(|((x, p), t)| format!("x = {x} m: {:.2} GPa at {:.2} us", p / 1e9, t * 1e6))
-            .collect();
-        println!(
-            "{:?}: {} steps, wall {:.2} s, energy drift {:.1e}, max particle pressure {:.2} GPa\n  probe peaks: {}",
-            r.mode,
-            r.steps,
-            r.wall_s,
-            r.energy_drift,
-            r.max_particle_pressure / 1e9,
-            peaks.join("; ")
-        );
-        if r.mode == Detonation::ProgrammedBurn {
-            let ok = r
-                .peaks
+    .chapman_jouguet();
+    let time = series_column(&r.dir, "time")?;
+    let mut probes = Vec::new();
+    for (name, p) in s.output.probes.iter() {
+        let pressure = series_column(&r.dir, &format!("probe.{name}.pressure"))?;
+        let (i, peak) =
+            pressure
                 .iter()
-                .all(|p| (p / cj.pressure - 1.0).abs() <= 0.10);
+                .copied()
+                .enumerate()
+                .fold(
+                    (0, f64::NEG_INFINITY),
+                    |m, (i, v)| if v > m.1 { (i, v) } else { m },
+                );
+        probes.push(Probe {
+            name: name.to_string(),
+            position: p.position[0],
+            peak,
+            time: time[i],
+        });
+    }
+    if probes.is_empty() {
+        return Err(bad("the scene has no pressure probes"));
+    }
+    let energy = series_column(&r.dir, "energy_balance")?;
+    let e0 = energy[0];
+    Ok(Verdict {
+        burn: matches!(body.detonation, Some(Detonation::ProgrammedBurn(_))),
+        cj_pressure: cj.pressure,
+        cj_velocity: cj.velocity,
+        probes,
+        energy_drift: energy
+            .iter()
+            .map(|e| ((e - e0) / e0).abs())
+            .fold(0.0, f64::max),
+        steps: r.summary.steps,
+        wall_s: r.summary.wall_s,
+    })
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let runs = match run_cases(&cli.scene, &cli.out, cli.threads, "tnt-slab", verify) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("tnt-slab: {e}");
+            return e.exit_code();
+        }
+    };
+    let mut pass = true;
+    let s = &runs.scene.cases[0].scene;
+    let prov = Provenance::new(
+        "tnt-slab",
+        &runs.scene.source,
+        None,
+        s.precision.name(),
+        s.dimension,
+        runs.threads,
+        Pipeline::of(s).labels(),
+    );
+    let columns = [
+        "case",
+        "probe",
+        "x_m",
+        "peak_pa",
+        "peak_time_s",
+        "cj_pa",
+        "peak_over_cj",
+    ];
+    let mut peaks = match SeriesWriter::create(cli.out.join("peaks.csv"), &columns, &prov) {
+        Ok(w) => w,
+        Err(e) => {
+            eprintln!("tnt-slab: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    for (label, v) in &runs.results {
+        println!(
+            "{label}: CJ state from the JWL constants {:.2} GPa at {:.0} m/s; {} steps, wall {:.2} s, \
+             energy drift {:.1e}",
+            v.cj_pressure / 1e9,
+            v.cj_velocity,
+            v.steps,
+            v.wall_s,
+            v.energy_drift
+        );
+        for p in &v.probes {
+            println!(
+                "  probe {} at x = {} m: peak {:.2} GPa ({:+.1} % of CJ) at {:.2} µs",
+                p.name,
+                p.position,
+                p.peak / 1e9,
+                100.0 * (p.peak / v.cj_pressure - 1.0),
+                p.time * 1e6
+            );
+            let row = [
+                p.position,
+                p.peak,
+                p.time,
+                v.cj_pressure,
+                p.peak / v.cj_pressure,
+            ];
+            if let Err(e) = peaks.row_labelled(&[label, &p.name], &row) {
+                eprintln!("tnt-slab: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+        if v.burn {
+            let ok = v
+                .probes
+                .iter()
+                .all(|p| (p.peak / v.cj_pressure - 1.0).abs() <= 0.10);
             println!(
                 "  programmed burn reaches the CJ pressure within 10 % at every probe: {}",
                 if ok { "yes" } else { "NO" }
@@ -85,6 +189,10 @@ fn main_inner() -> Result<bool, String> {
             pass &= ok;
         }
     }
-    println!("wrote {}", args.out.display());
-    Ok(pass)
+    println!("wrote {}", cli.out.display());
+    if pass {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
 }

@@ -20,6 +20,7 @@
 //! the threshold stops the run with the step, time, particle and field named, after a last
 //! VTK frame (exit code 3 in `pdsph`).
 
+pub mod cases;
 pub mod eos;
 pub mod gas;
 pub mod output;

@@ -1,0 +1,126 @@
+//! Running every case of a scene through the driver, for the verification binaries that
+//! post-process the driver's outputs (`gas-ball`, `tnt-slab`): one place for loading the
+//! scene, the thread pool, the per-case output folders and the exit codes.
+
+use super::{RunError, RunOptions, RunSummary, Simulation, build, run};
+use pdsph_io::scene::{Case, Scene};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Why a scene's cases could not all run.
+#[derive(Debug)]
+pub enum CasesError {
+    /// The scene or an option is invalid (exit code 2).
+    Input(String),
+    /// A run blew up (exit code 3).
+    BlowUp(String),
+    /// A solver or an output failed (exit code 1).
+    Failed(String),
+}
+
+impl CasesError {
+    /// The process exit code.
+    pub fn exit_code(&self) -> ExitCode {
+        ExitCode::from(match self {
+            CasesError::Input(_) => 2,
+            CasesError::BlowUp(_) => 3,
+            CasesError::Failed(_) => 1,
+        })
+    }
+}
+
+impl std::fmt::Display for CasesError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CasesError::Input(m) | CasesError::BlowUp(m) | CasesError::Failed(m) => f.write_str(m),
+        }
+    }
+}
+
+/// What a verification sees of one finished case.
+pub struct CaseRun<'a> {
+    /// The scene.
+    pub scene: &'a Scene,
+    /// The case.
+    pub case: &'a Case,
+    /// Its label (`run` without a sweep).
+    pub label: String,
+    /// Its output folder (series, frames, plots).
+    pub dir: PathBuf,
+    /// What the driver reported.
+    pub summary: RunSummary,
+    /// The simulation at its end.
+    pub sim: &'a dyn Simulation,
+}
+
+/// The scene and the verification results of its cases, in case order.
+pub struct SceneRuns<V> {
+    /// The scene.
+    pub scene: Scene,
+    /// Threads used.
+    pub threads: usize,
+    /// (label, result) per case.
+    pub results: Vec<(String, V)>,
+}
+
+/// Loads `scene`, runs each of its cases by the driver into `out/<case>/` with `threads`
+/// workers (default all cores), and hands each finished case to `verify`.
+pub fn run_cases<V: Send>(
+    scene: &Path,
+    out: &Path,
+    threads: Option<usize>,
+    program: &str,
+    verify: impl Fn(&CaseRun<'_>) -> Result<V, RunError> + Sync,
+) -> Result<SceneRuns<V>, CasesError> {
+    let scene = Scene::load(scene).map_err(|e| CasesError::Input(e.to_string()))?;
+    let threads =
+        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| CasesError::Input(format!("--threads {threads}: {e}")))?;
+    let mut results = Vec::new();
+    for case in scene.runs() {
+        let label = case.label.clone().unwrap_or_else(|| "run".into());
+        let dir = out.join(&label);
+        let r = pool.install(|| {
+            let mut sim = build(&scene, case)?;
+            let mut opts = RunOptions::new(&dir);
+            opts.program = program.into();
+            opts.threads = threads;
+            let summary = run(&scene, case, sim.as_mut(), &opts)?;
+            verify(&CaseRun {
+                scene: &scene,
+                case,
+                label: label.clone(),
+                dir: dir.clone(),
+                summary,
+                sim: sim.as_ref(),
+            })
+        });
+        match r {
+            Ok(v) => results.push((label, v)),
+            Err(e @ RunError::BlowUp { .. }) => {
+                return Err(CasesError::BlowUp(format!("case {label}: {e}")));
+            }
+            Err(RunError::Build(e)) => {
+                return Err(CasesError::Input(format!("case {label}: {e}")));
+            }
+            Err(e) => return Err(CasesError::Failed(format!("case {label}: {e}"))),
+        }
+    }
+    Ok(SceneRuns {
+        scene,
+        threads,
+        results,
+    })
+}
+
+/// A column of a case's `series.csv`.
+pub fn series_column(dir: &Path, name: &str) -> Result<Vec<f64>, RunError> {
+    let table = pdsph_io::csv::read_table(dir.join("series.csv"))
+        .map_err(|e| RunError::Output(e.to_string()))?;
+    table
+        .column(name)
+        .ok_or_else(|| RunError::Output(format!("the scene's series has no {name} column")))
+}
