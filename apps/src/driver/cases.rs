@@ -73,6 +73,24 @@ pub fn run_cases<V: Send>(
     verify: impl Fn(&CaseRun<'_>) -> Result<V, RunError> + Sync,
 ) -> Result<SceneRuns<V>, CasesError> {
     let scene = Scene::load(scene).map_err(|e| CasesError::Input(e.to_string()))?;
+    let cases: Vec<(String, Case)> = scene
+        .runs()
+        .into_iter()
+        .map(|c| (c.label.clone().unwrap_or_else(|| "run".into()), c.clone()))
+        .collect();
+    run_listed(scene, &cases, out, threads, program, verify)
+}
+
+/// Runs `cases` (labelled; derived from `scene`'s cases, e.g. with spacings changed) by the
+/// driver into `out/<label>/` and hands each finished case to `verify`.
+pub fn run_listed<V: Send>(
+    scene: Scene,
+    cases: &[(String, Case)],
+    out: &Path,
+    threads: Option<usize>,
+    program: &str,
+    verify: impl Fn(&CaseRun<'_>) -> Result<V, RunError> + Sync,
+) -> Result<SceneRuns<V>, CasesError> {
     let threads =
         threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let pool = rayon::ThreadPoolBuilder::new()
@@ -80,9 +98,8 @@ pub fn run_cases<V: Send>(
         .build()
         .map_err(|e| CasesError::Input(format!("--threads {threads}: {e}")))?;
     let mut results = Vec::new();
-    for case in scene.runs() {
-        let label = case.label.clone().unwrap_or_else(|| "run".into());
-        let dir = out.join(&label);
+    for (label, case) in cases {
+        let dir = out.join(label);
         let r = pool.install(|| {
             let mut sim = build(&scene, case)?;
             let mut opts = RunOptions::new(&dir);
@@ -99,7 +116,7 @@ pub fn run_cases<V: Send>(
             })
         });
         match r {
-            Ok(v) => results.push((label, v)),
+            Ok(v) => results.push((label.clone(), v)),
             Err(e @ RunError::BlowUp { .. }) => {
                 return Err(CasesError::BlowUp(format!("case {label}: {e}")));
             }
