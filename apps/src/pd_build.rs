@@ -578,3 +578,23 @@ where
         })
         .collect()
 }
+
+/// The ADR options of a `[solver.dynamic_relaxation]` table.
+pub fn adr_options(o: &sm::DynamicRelaxation) -> pd_core::Adr {
+    pd_core::Adr {
+        tolerance: o.tolerance,
+        max_iterations: o.max_iterations as usize,
+        load_steps: o.load_steps as usize,
+    }
+}
+
+/// The Newton–Krylov options of a `[solver.quasi_static]` table.
+pub fn quasi_static_options(o: &sm::QuasiStatic) -> pd_core::QuasiStatic {
+    pd_core::QuasiStatic {
+        increments: o.load_steps as usize,
+        tolerance: o.newton_tolerance,
+        max_newton: o.max_newton_iterations as usize,
+        linear_tolerance: o.krylov_tolerance,
+        max_linear: o.max_krylov_iterations as usize,
+    }
+}

@@ -327,3 +327,44 @@ fn pdsph_run_exits_3_on_a_blow_up() {
     assert_eq!(out.status.code(), Some(3), "{err}");
     assert!(err.contains("blow-up at step"), "{err}");
 }
+
+#[test]
+fn the_shock_tube_binary_runs_the_scene_through_the_driver_at_two_resolutions() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let dir = out_dir("shock-tube");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_shock-tube"))
+        .args([
+            "--scene",
+            root.join("scenes/shock-tube-sod.toml").to_str().unwrap(),
+        ])
+        .args([
+            "--out",
+            dir.to_str().unwrap(),
+            "--n",
+            "225,450",
+            "--threads",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        matches!(out.status.code(), Some(0 | 1)),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let t = pdsph_io::csv::read_table(dir.join("errors.csv")).unwrap();
+    let (p, p_exact) = (
+        t.column("p_star").unwrap(),
+        t.column("p_star_exact").unwrap(),
+    );
+    assert_eq!(p.len(), 2);
+    // The star pressure within 2 % already at these coarse resolutions (issue 6's target at
+    // 400 particles and above); the L1 density error falls with resolution.
+    for (a, b) in p.iter().zip(&p_exact) {
+        assert!((a / b - 1.0).abs() < 0.02, "p* {a} against {b}");
+    }
+    let l1 = t.column("l1_rho").unwrap();
+    assert!(l1[1] < 0.7 * l1[0], "L1 error of rho {l1:?}");
+    assert!(dir.join("n450/profile.final.csv").exists());
+}

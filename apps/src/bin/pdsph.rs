@@ -69,24 +69,8 @@ enum Command {
         /// Sweep case (default: the scene as written).
         #[arg(long)]
         case: Option<String>,
-        /// Output folder (default: the scene's output.directory, else out/<name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Steps between checkpoints (DIR/checkpoint.bin); overrides [output.checkpoint].
-        #[arg(long)]
-        checkpoint: Option<u64>,
-        /// Continue from DIR/checkpoint.bin.
-        #[arg(long)]
-        restart: bool,
-        /// Stop after this many steps (writing a checkpoint), e.g. to split a long run.
-        #[arg(long)]
-        max_steps: Option<u64>,
-        /// Relative energy jump that stops the run as a blow-up.
-        #[arg(long, default_value_t = 0.25)]
-        energy_jump: f64,
+        #[command(flatten)]
+        args: RunArgs,
     },
     /// List the effects a scene can switch on, with their parameters.
     Effects,
@@ -116,26 +100,7 @@ fn main() -> ExitCode {
             out,
             threads,
         } => generate_cmd(&scene, case.as_deref(), out, threads),
-        Command::Run {
-            scene,
-            case,
-            out,
-            threads,
-            checkpoint,
-            restart,
-            max_steps,
-            energy_jump,
-        } => {
-            let opts = RunArgs {
-                out,
-                threads,
-                checkpoint,
-                restart,
-                max_steps,
-                energy_jump,
-            };
-            run(scene.as_deref(), case.as_deref(), opts)
-        }
+        Command::Run { scene, case, args } => run(scene.as_deref(), case.as_deref(), args),
         Command::Effects => {
             print!("{}", EFFECTS);
             ExitCode::SUCCESS
@@ -395,12 +360,25 @@ fn generate_cmd(
 /// The embedded default scene of `pdsph run`.
 const DEFAULT_SCENE: &str = include_str!("../../../scenes/default.toml");
 
+#[derive(clap::Args)]
 struct RunArgs {
+    /// Output folder (default: the scene's output.directory, else out/<name>).
+    #[arg(long)]
     out: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
     threads: Option<usize>,
+    /// Steps between checkpoints (DIR/checkpoint.bin); overrides [output.checkpoint].
+    #[arg(long)]
     checkpoint: Option<u64>,
+    /// Continue from DIR/checkpoint.bin.
+    #[arg(long)]
     restart: bool,
+    /// Stop after this many steps (writing a checkpoint), e.g. to split a long run.
+    #[arg(long)]
     max_steps: Option<u64>,
+    /// Relative energy jump that stops the run as a blow-up.
+    #[arg(long, default_value_t = 0.25)]
     energy_jump: f64,
 }
 

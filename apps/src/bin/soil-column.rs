@@ -26,8 +26,8 @@
 use clap::Parser;
 use constitutive::ConstitutiveModel;
 use neighbors::{Dim, DimOps, Real};
-use pd_core::{Adr, PdSolver, QuasiStatic};
-use pdsph_apps::pd_build::{BuildError, PdCase, PdJob, run_pd};
+use pd_core::PdSolver;
+use pdsph_apps::pd_build::{BuildError, PdCase, PdJob, adr_options, quasi_static_options, run_pd};
 use pdsph_io::csv::SeriesWriter;
 use pdsph_io::plot::{LinePlot, Series, Style, write_png};
 use pdsph_io::provenance::Provenance;
@@ -154,23 +154,13 @@ impl<T: Real> PdJob<T, 3> for StaticJob {
         let (mut path, mut relaxation) = (Vec::new(), Vec::new());
         match &case.scene.solver {
             sm::Solver::DynamicRelaxation(o) => {
-                let opts = Adr {
-                    tolerance: o.tolerance,
-                    max_iterations: o.max_iterations as usize,
-                    load_steps: o.load_steps as usize,
-                };
+                let opts = adr_options(o);
                 s.solve_adr(&opts, end, |p| {
                     relaxation.push((p.iteration, sinking(p.displacement, &top)))
                 })?;
             }
             sm::Solver::QuasiStatic(o) => {
-                let opts = QuasiStatic {
-                    increments: o.load_steps as usize,
-                    tolerance: o.newton_tolerance,
-                    max_newton: o.max_newton_iterations as usize,
-                    linear_tolerance: o.krylov_tolerance,
-                    max_linear: o.max_krylov_iterations as usize,
-                };
+                let opts = quasi_static_options(o);
                 s.solve_quasi_static(&opts, end, |s| path.push((s.time(), layer(s, &top).1)))?;
             }
             sm::Solver::Explicit(_) => {
@@ -618,13 +608,7 @@ impl<T: Real> PdJob<T, 3> for YieldJob {
                 "the yield check is quasi-static".into(),
             ));
         };
-        let opts = QuasiStatic {
-            increments: o.load_steps as usize,
-            tolerance: o.newton_tolerance,
-            max_newton: o.max_newton_iterations as usize,
-            linear_tolerance: o.krylov_tolerance,
-            max_linear: o.max_krylov_iterations as usize,
-        };
+        let opts = quasi_static_options(o);
         let end = case.scene.time.end_time.expect("an end time");
         let vtk_every = case
             .scene

@@ -12,11 +12,11 @@
 use clap::Parser;
 use pdsph_apps::driver::RunError;
 use pdsph_apps::driver::cases::{CaseRun, run_cases, series_column};
+use pdsph_apps::driver::eos::jwl_params;
 use pdsph_io::csv::SeriesWriter;
 use pdsph_io::provenance::Provenance;
 use pdsph_io::scene::Pipeline;
 use pdsph_io::scene::model::{Detonation, Material};
-use sph_core::JwlParams;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -61,16 +61,7 @@ fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
     let Some(Material::Jwl(j)) = s.materials.get(&body.material) else {
         return Err(bad("the slab's material must be JWL"));
     };
-    let cj = JwlParams {
-        rho0: j.reference_density,
-        a: j.a,
-        b: j.b,
-        r1: j.r1,
-        r2: j.r2,
-        omega: j.omega,
-        e0: j.detonation_energy,
-    }
-    .chapman_jouguet();
+    let cj = jwl_params(j).chapman_jouguet();
     let time = series_column(&r.dir, "time")?;
     let mut probes = Vec::new();
     for (name, p) in s.output.probes.iter() {

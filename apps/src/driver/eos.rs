@@ -3,7 +3,8 @@
 //! type parameter would multiply the gas solver's instantiations by the number of EOS.
 
 use neighbors::Real;
-use sph_core::{EquationOfState, IdealGas, Jwl};
+use pdsph_io::scene::model::JwlMaterial;
+use sph_core::{EquationOfState, IdealGas, Jwl, JwlParams};
 
 /// The ideal gas or JWL.
 #[derive(Clone, Copy, Debug)]
@@ -47,5 +48,18 @@ impl<T: Real> EquationOfState<T> for AnyEos<T> {
             AnyEos::Ideal(m) => m.pressure_and_sound_speed2(rho, e),
             AnyEos::Jwl(m) => m.pressure_and_sound_speed2(rho, e),
         }
+    }
+}
+
+/// The JWL constants of a scene's `jwl` material.
+pub fn jwl_params(j: &JwlMaterial) -> JwlParams {
+    JwlParams {
+        rho0: j.reference_density,
+        a: j.a,
+        b: j.b,
+        r1: j.r1,
+        r2: j.r2,
+        omega: j.omega,
+        e0: j.detonation_energy,
     }
 }

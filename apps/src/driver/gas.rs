@@ -29,9 +29,7 @@ use sph_core::gas::{
     Boundary, DensityForm, GasConfig, GasParticles, GasSolver, GradientForm, Initiation,
     ProgrammedBurn, SmoothingLength, TimeStepControl, Viscosity,
 };
-use sph_core::{
-    CubicSpline, EquationOfState, Gaussian, IdealGas, Jwl, JwlParams, Kernel, WendlandC2,
-};
+use sph_core::{CubicSpline, EquationOfState, Gaussian, IdealGas, Jwl, Kernel, WendlandC2};
 
 /// Builds the gas simulation of a scene with gases only.
 pub(super) fn build<T: Real, const D: usize>(
@@ -69,15 +67,7 @@ where
     let (eos, jwl) = match material {
         sm::Material::IdealGas(g) => (AnyEos::Ideal(IdealGas::<T>::new(g.gamma)?), None),
         sm::Material::Jwl(j) => {
-            let p = JwlParams {
-                rho0: j.reference_density,
-                a: j.a,
-                b: j.b,
-                r1: j.r1,
-                r2: j.r2,
-                omega: j.omega,
-                e0: j.detonation_energy,
-            };
+            let p = super::eos::jwl_params(j);
             (AnyEos::Jwl(Jwl::<T>::new(p)?), Some(p))
         }
         _ => unreachable!("a gas body has a gas"),
@@ -419,10 +409,7 @@ where
     }
     fn field(&self, field: Field) -> Result<Vec<f64>, RunError> {
         if let Some(v) = self.vector(field) {
-            return Ok(v
-                .iter()
-                .flat_map(|x| x.iter().map(|c| c.to_f64()))
-                .collect());
+            return Ok(super::flatten(&v));
         }
         Ok(self.scalar(field)?.iter().map(|v| v.to_f64()).collect())
     }

@@ -203,6 +203,13 @@ where
     }
 }
 
+/// Vectors flattened particle-major to f64.
+pub(crate) fn flatten<T: Real, const D: usize>(v: &[nalgebra::SVector<T, D>]) -> Vec<f64> {
+    v.iter()
+        .flat_map(|x| x.iter().map(|c| c.to_f64()))
+        .collect()
+}
+
 /// Pads a point to 3 components.
 pub(crate) fn pad<T: Real, const D: usize>(x: &nalgebra::SVector<T, D>) -> [f64; 3] {
     let mut p = [0.0; 3];

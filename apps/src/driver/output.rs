@@ -131,7 +131,7 @@ impl Schedule {
 struct Counters {
     frames: u64,
     rows: u64,
-    /// Profile times written (a bit per time, per profile: profiles × times ≤ 64).
+    /// Profile times written: bit j for the j-th (profile, time) pair in scene order.
     profiles: u64,
     energy0: f64,
     scale: f64,
@@ -265,6 +265,12 @@ impl Writers {
                 w: None,
             });
         }
+        let total: usize = profiles.iter().map(|p| p.times.len()).sum();
+        if total > 64 {
+            return Err(RunError::Unsupported(format!(
+                "{total} profile times in all (at most 64: a checkpoint records which were written)"
+            )));
+        }
         let mut w = Writers {
             dir,
             prov,
@@ -336,10 +342,13 @@ impl Writers {
             c.rows = schedule.advance(t, c.rows);
             self.rows += 1;
         }
+        let mut index = 0;
         for k in 0..self.profiles.len() {
             let times = self.profiles[k].times.clone();
-            for (i, &tp) in times.iter().enumerate() {
-                let bit = 1u64 << ((k * 8 + i) % 64);
+            for &tp in &times {
+                // One bit per (profile, time), in order (at most 64, checked at open).
+                let bit = 1u64 << index;
+                index += 1;
                 let due = if tp.is_finite() {
                     t >= tp * (1.0 - 1e-12)
                 } else {

@@ -2,11 +2,11 @@
 //! [`crate::pd_build::run_pd`], behind the type-independent [`Simulation`] interface.
 
 use super::{NonFinite, RunError, RunInfo, Simulation, View, pad};
-use crate::pd_build::{BuildError, PdCase, PdJob, run_pd};
+use crate::pd_build::{BuildError, PdCase, PdJob, adr_options, quasi_static_options, run_pd};
 use constitutive::ConstitutiveModel;
 use nalgebra::{SMatrix, SVector};
 use neighbors::{Dim, DimOps, Real};
-use pd_core::{Adr, PdSolver, QuasiStatic};
+use pd_core::PdSolver;
 use pdsph_io::scene::model::{self as sm, Field, Quantity};
 use pdsph_io::scene::{Case, Pipeline, Scene};
 use pdsph_io::vtk::Frame;
@@ -216,10 +216,7 @@ where
     }
     fn field(&self, field: Field) -> Result<Vec<f64>, RunError> {
         if let Some(v) = self.vector(field) {
-            return Ok(v
-                .iter()
-                .flat_map(|x| x.iter().map(|c| c.to_f64()))
-                .collect());
+            return Ok(super::flatten(v));
         }
         if field == Field::Stress {
             return Ok((0..self.len())
@@ -454,11 +451,7 @@ where
         };
         match &meta.scene.solver {
             sm::Solver::DynamicRelaxation(o) => {
-                let opts = Adr {
-                    tolerance: o.tolerance,
-                    max_iterations: o.max_iterations as usize,
-                    load_steps: o.load_steps as usize,
-                };
+                let opts = adr_options(o);
                 self.solver.solve_adr(&opts, end_time, |p| {
                     let v = PdView {
                         solver: p.solver,
@@ -470,13 +463,7 @@ where
                 })?;
             }
             sm::Solver::QuasiStatic(o) => {
-                let opts = QuasiStatic {
-                    increments: o.load_steps as usize,
-                    tolerance: o.newton_tolerance,
-                    max_newton: o.max_newton_iterations as usize,
-                    linear_tolerance: o.krylov_tolerance,
-                    max_linear: o.max_krylov_iterations as usize,
-                };
+                let opts = quasi_static_options(o);
                 self.solver.solve_quasi_static(&opts, end_time, |s| {
                     let v = PdView {
                         solver: s,
