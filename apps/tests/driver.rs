@@ -149,6 +149,9 @@ fn a_peridynamic_scene_builds_no_sph_machinery_and_an_elastic_one_no_return_mapp
     .unwrap();
     assert!(summary.finished);
     assert_eq!(summary.steps, 60);
+    // Rows at steps 0, 5, …, 60 and frames at 0, 20, 40, 60: the end repeats none of them.
+    assert_eq!(summary.series_rows, 13);
+    assert_eq!(summary.frames, 4);
     // No SPH neighbour list was ever built.
     assert_eq!(sim.sph_list_builds(), 0);
 

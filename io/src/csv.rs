@@ -89,7 +89,11 @@ impl SeriesWriter {
         until: f64,
     ) -> Result<Self, CsvError> {
         let path = path.as_ref().to_path_buf();
-        let old = std::fs::read_to_string(&path).unwrap_or_default();
+        let old = match std::fs::read_to_string(&path) {
+            Ok(text) => text,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+            Err(source) => return Err(CsvError::Io { path, source }),
+        };
         let header = columns.join(",");
         let mut seen_header = false;
         let kept: Vec<String> = old
@@ -108,10 +112,10 @@ impl SeriesWriter {
             .map(str::to_string)
             .collect();
         if !old.is_empty() && !old.lines().any(|l| l == header) {
-            return Err(CsvError::Width {
+            return Err(CsvError::Parse {
                 path,
-                expected: columns.len(),
-                got: 0,
+                line: 0,
+                message: format!("the header is not {header:?}: written by another scene?"),
             });
         }
         let mut w = Self::create(&path, columns, provenance)?;

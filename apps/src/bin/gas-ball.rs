@@ -18,7 +18,7 @@
 
 use clap::Parser;
 use pdsph_apps::driver::RunError;
-use pdsph_apps::driver::cases::{CaseRun, SceneRuns, run_cases, series_column};
+use pdsph_apps::driver::cases::{CaseRun, SceneRuns, max_relative_drift, run_cases, series_column};
 use pdsph_apps::gas_ball::front;
 use pdsph_io::csv::SeriesWriter;
 use pdsph_io::provenance::Provenance;
@@ -111,17 +111,12 @@ fn main() -> ExitCode {
 fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
     let sim = r.sim;
     let d = sim.dimension();
-    let energy = series_column(&r.dir, "energy_balance")?;
-    let e0 = energy[0];
-    let energy_drift = energy
-        .iter()
-        .map(|e| ((e - e0) / e0).abs())
-        .fold(0.0, f64::max);
+    let energy_drift = max_relative_drift(&r.dir, "energy_balance")?;
     let axes = ["x", "y", "z"];
     let p: Vec<Vec<f64>> = (0..d)
         .map(|k| series_column(&r.dir, &format!("linear_momentum_{}", axes[k])))
         .collect::<Result<_, _>>()?;
-    let p_max = (0..energy.len())
+    let p_max = (0..p[0].len())
         .map(|i| (0..d).map(|k| p[k][i].powi(2)).sum::<f64>().sqrt())
         .fold(0.0, f64::max);
     let m = sim.field(Field::Mass)?;

@@ -369,7 +369,7 @@ struct RunArgs {
     #[arg(long)]
     threads: Option<usize>,
     /// Steps between checkpoints (DIR/checkpoint.bin); overrides [output.checkpoint].
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     checkpoint: Option<u64>,
     /// Continue from DIR/checkpoint.bin.
     #[arg(long)]
@@ -454,13 +454,9 @@ fn run(path: Option<&Path>, case: Option<&str>, args: RunArgs) -> ExitCode {
             report_error(&e);
             ExitCode::from(2)
         }
-        Err(e @ RunError::BlowUp { .. }) => {
-            eprintln!("error: {e}");
-            ExitCode::from(3)
-        }
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::FAILURE
+            ExitCode::from(e.exit_code())
         }
     }
 }

@@ -177,6 +177,10 @@ fn main() -> ExitCode {
         }
     };
     let resolutions = cli.n.clone().unwrap_or(vec![n0, 2 * n0, 4 * n0]);
+    if n0 == 0 || resolutions.iter().any(|&n| n < 4) {
+        eprintln!("shock-tube: --n {resolutions:?}: expected at least 4 particles per run");
+        return ExitCode::from(2);
+    }
     let cases: Vec<(String, Case)> = resolutions
         .iter()
         .map(|&n| (format!("n{n}"), scaled(&base, n0 as f64 / n as f64)))

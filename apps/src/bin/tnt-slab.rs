@@ -11,7 +11,7 @@
 
 use clap::Parser;
 use pdsph_apps::driver::RunError;
-use pdsph_apps::driver::cases::{CaseRun, run_cases, series_column};
+use pdsph_apps::driver::cases::{CaseRun, max_relative_drift, run_cases, series_column};
 use pdsph_apps::driver::eos::jwl_params;
 use pdsph_io::csv::SeriesWriter;
 use pdsph_io::provenance::Provenance;
@@ -66,6 +66,9 @@ fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
     let mut probes = Vec::new();
     for (name, p) in s.output.probes.iter() {
         let pressure = series_column(&r.dir, &format!("probe.{name}.pressure"))?;
+        if pressure.is_empty() {
+            return Err(bad("the series has no rows"));
+        }
         let (i, peak) =
             pressure
                 .iter()
@@ -85,17 +88,12 @@ fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
     if probes.is_empty() {
         return Err(bad("the scene has no pressure probes"));
     }
-    let energy = series_column(&r.dir, "energy_balance")?;
-    let e0 = energy[0];
     Ok(Verdict {
         burn: matches!(body.detonation, Some(Detonation::ProgrammedBurn(_))),
         cj_pressure: cj.pressure,
         cj_velocity: cj.velocity,
         probes,
-        energy_drift: energy
-            .iter()
-            .map(|e| ((e - e0) / e0).abs())
-            .fold(0.0, f64::max),
+        energy_drift: max_relative_drift(&r.dir, "energy_balance")?,
         steps: r.summary.steps,
         wall_s: r.summary.wall_s,
     })

@@ -117,13 +117,14 @@ pub fn run_listed<V: Send>(
         });
         match r {
             Ok(v) => results.push((label.clone(), v)),
-            Err(e @ RunError::BlowUp { .. }) => {
-                return Err(CasesError::BlowUp(format!("case {label}: {e}")));
+            Err(e) => {
+                let m = format!("case {label}: {e}");
+                return Err(match e.exit_code() {
+                    3 => CasesError::BlowUp(m),
+                    2 => CasesError::Input(m),
+                    _ => CasesError::Failed(m),
+                });
             }
-            Err(RunError::Build(e)) => {
-                return Err(CasesError::Input(format!("case {label}: {e}")));
-            }
-            Err(e) => return Err(CasesError::Failed(format!("case {label}: {e}"))),
         }
     }
     Ok(SceneRuns {
@@ -140,4 +141,15 @@ pub fn series_column(dir: &Path, name: &str) -> Result<Vec<f64>, RunError> {
     table
         .column(name)
         .ok_or_else(|| RunError::Output(format!("the scene's series has no {name} column")))
+}
+
+/// The largest |q(t) − q(0)| / |q(0)| of a series column (e.g. `energy_balance`).
+pub fn max_relative_drift(dir: &Path, name: &str) -> Result<f64, RunError> {
+    let q = series_column(dir, name)?;
+    let Some(&q0) = q.first() else {
+        return Err(RunError::Output(format!(
+            "series.csv has no rows of {name}"
+        )));
+    };
+    Ok(q.iter().map(|v| ((v - q0) / q0).abs()).fold(0.0, f64::max))
 }

@@ -58,6 +58,19 @@ where
             "bodies.{name}: gas bodies with different kernels"
         )));
     }
+    // One solver configuration for all gas bodies: the settings that configure it must agree.
+    if let Some((name, _)) = bodies.iter().find(|(_, b)| {
+        b.smoothing_length_ratio != first.smoothing_length_ratio
+            || b.sph.density != first.sph.density
+            || b.sph.kernel_correction != first.sph.kernel_correction
+            || b.sph.variable_smoothing_length != first.sph.variable_smoothing_length
+            || format!("{:?}", b.detonation) != format!("{:?}", first.detonation)
+    }) {
+        return Err(unsupported(format!(
+            "bodies.{name}: gas bodies with different smoothing_length_ratio, sph options or \
+             detonation (one solver configuration per run)"
+        )));
+    }
     if let Some((name, _)) = bodies.iter().find(|(_, b)| b.pressure_control.is_some()) {
         return Err(unsupported(format!(
             "bodies.{name}.pressure_control (it drives a gas against a solid: issue 8)"
@@ -89,11 +102,11 @@ where
         })?;
         let e = match (init.specific_internal_energy, init.pressure, &eos) {
             (Some(e), _, _) => e,
-            (None, Some(p), AnyEos::Ideal(g)) => p / ((g.gamma().to_f64() - 1.0) * rho),
-            (None, Some(p), AnyEos::Jwl(_)) => match material {
+            (None, Some(p), _) => match material {
+                sm::Material::IdealGas(m) => pdsph_io::scene::eos::ideal_gas_energy(m, rho, p),
                 // JWL is linear in e: e = (p − f(V)) / (ω ρ).
                 sm::Material::Jwl(m) => pdsph_io::scene::eos::jwl_energy(m, rho, p),
-                _ => unreachable!("a JWL EOS comes from a JWL material"),
+                _ => unreachable!("a gas body has a gas"),
             },
             (None, None, _) => match jwl {
                 Some(p) => p.e0 / p.rho0,
@@ -269,6 +282,7 @@ where
         Ok(Box::new(GasSim { solver, meta, info }))
     }
     let meta = GasMeta {
+        ideal: matches!(eos, AnyEos::Ideal(_)),
         e0: gas.e.iter().map(|e| e.to_f64()).collect(),
         x0,
         body_of,
@@ -311,6 +325,8 @@ struct GasMeta<T: Real, const D: usize> {
     x0: Vec<SVector<T, D>>,
     /// Initial specific internal energies (J/kg), for the chemical energy released.
     e0: Vec<f64>,
+    /// Whether the EOS is the ideal gas (no chemical energy).
+    ideal: bool,
     body_of: Vec<u32>,
     scene: sm::SceneFile,
     support: f64,
@@ -387,7 +403,7 @@ where
         self.solver.time()
     }
     fn steps(&self) -> u64 {
-        self.solver.diagnostics().step
+        self.solver.steps()
     }
     fn len(&self) -> usize {
         self.solver.particles().len()
@@ -423,6 +439,8 @@ where
             Quantity::LinearMomentum => d.momentum.to_vec(),
             Quantity::MaxSpeed => vec![p.v.iter().map(|v| v.norm().to_f64()).fold(0.0, f64::max)],
             Quantity::TimeStep => vec![d.dt],
+            // An ideal gas carries no chemical energy.
+            Quantity::ChemicalEnergy if self.meta.ideal => vec![0.0],
             Quantity::ChemicalEnergy => {
                 let f = self.solver.burn_fraction();
                 vec![
@@ -527,7 +545,7 @@ where
         (d.total, d.kinetic.abs().max(d.internal.abs()))
     }
     fn sph_list_builds(&self) -> u64 {
-        self.solver.diagnostics().rebuilds
+        self.solver.rebuilds()
     }
 }
 
@@ -542,11 +560,27 @@ where
         false
     }
     fn stable_dt(&mut self) -> Result<Vec<(&'static str, f64)>, RunError> {
-        Ok(vec![("sph", self.solver.next_dt()?)])
+        match self.solver.next_dt() {
+            Ok(dt) => Ok(vec![("sph", dt)]),
+            // A collapsing step is how a gas instability shows: a blow-up.
+            Err(e @ sph_core::SphError::TimeStepCollapse { .. }) => Err(RunError::BlowUp {
+                step: self.solver.steps(),
+                time: self.solver.time(),
+                what: e.to_string(),
+            }),
+            Err(e) => Err(e.into()),
+        }
     }
     fn step(&mut self, dt: f64) -> Result<(), RunError> {
-        self.solver.step_with(dt)?;
-        Ok(())
+        match self.solver.step_with(dt) {
+            Ok(_) => Ok(()),
+            Err(e @ sph_core::SphError::TimeStepCollapse { .. }) => Err(RunError::BlowUp {
+                step: self.solver.steps(),
+                time: self.solver.time(),
+                what: e.to_string(),
+            }),
+            Err(e) => Err(e.into()),
+        }
     }
     fn solve_static(
         &mut self,

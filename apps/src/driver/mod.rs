@@ -15,10 +15,10 @@
 //! Krylov–Schur estimate of the largest eigenvalue of M⁻¹K (or the scene's fixed Δt, checked
 //! against it), the gas its CFL, force and density votes. The step taken is the smallest vote.
 //!
-//! **Guards.** After every step the fields are scanned for non-finite values and, at every
-//! series row, the energy balance is compared with its start: a NaN or an energy jump beyond
-//! the threshold stops the run with the step, time, particle and field named, after a last
-//! VTK frame (exit code 3 in `pdsph`).
+//! **Guards.** After every step the fields are scanned for non-finite values (a particle
+//! turned inside out or a collapsing SPH step counts too) and, every 50 steps, the energy
+//! balance is compared with its start: a NaN or an energy jump beyond the threshold stops the
+//! run with the step, time, particle and field named, after a last VTK frame (exit code 3).
 
 pub mod cases;
 pub mod eos;
@@ -92,6 +92,19 @@ pub enum RunError {
     /// The scene asks for an output this driver does not produce yet.
     #[error("not implemented yet: {0}")]
     Unsupported(String),
+}
+
+impl RunError {
+    /// The process exit code: 3 for a blow-up, 2 for an invalid scene or parameter, 1 for
+    /// anything else (including what is not implemented yet).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            RunError::BlowUp { .. } => 3,
+            RunError::Build(BuildError::Unsupported(_)) => 1,
+            RunError::Build(_) => 2,
+            RunError::Solver(_) | RunError::Output(_) | RunError::Unsupported(_) => 1,
+        }
+    }
 }
 
 impl From<pd_core::PdError> for RunError {

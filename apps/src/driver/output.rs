@@ -164,6 +164,10 @@ struct Writers {
     profiles: Vec<ProfileOut>,
     rows: usize,
     files: Vec<PathBuf>,
+    /// (step, time bits) of the last frame and row written, so that the end does not repeat
+    /// an output its last step already wrote.
+    last_frame: Option<(u64, u64)>,
+    last_row: Option<(u64, u64)>,
 }
 
 fn out_err(e: impl std::fmt::Display) -> RunError {
@@ -219,6 +223,12 @@ impl Writers {
                 if r2 < best.0 {
                     best = (r2, a);
                 }
+            }
+            if !best.0.is_finite() {
+                return Err(RunError::Output(format!(
+                    "output.probes.{name}: no particle of body {:?}",
+                    p.body.as_deref().unwrap_or("")
+                )));
             }
             probes.push(Probe {
                 name: name.to_string(),
@@ -281,6 +291,8 @@ impl Writers {
             profiles,
             rows: 0,
             files: Vec::new(),
+            last_frame: None,
+            last_row: None,
         };
         if let Some(t) = resume_at {
             for k in 0..w.profiles.len() {
@@ -318,14 +330,18 @@ impl Writers {
     /// Writes what is due at the view's state; `last` forces every output (the end).
     fn write(&mut self, v: &dyn View, c: &mut Counters, last: bool) -> Result<(), RunError> {
         let (t, step) = (v.time(), v.steps());
+        let key = Some((step, t.to_bits()));
         if let Some((series, schedule, fields)) = &mut self.vtk
-            && (schedule.due(t, step, c.frames) || (last && series.last_time() != Some(t)))
+            && (last || schedule.due(t, step, c.frames))
+            && self.last_frame != key
         {
             series.write(&v.frame(fields)?).map_err(out_err)?;
             c.frames = schedule.advance(t, c.frames);
+            self.last_frame = key;
         }
         if let Some((w, schedule, quantities)) = &mut self.series
             && (last || schedule.due(t, step, c.rows))
+            && self.last_row != key
         {
             let mut row = vec![t];
             for q in quantities.iter() {
@@ -341,11 +357,12 @@ impl Writers {
             w.row(&row).map_err(out_err)?;
             c.rows = schedule.advance(t, c.rows);
             self.rows += 1;
+            self.last_row = key;
         }
         let mut index = 0;
         for k in 0..self.profiles.len() {
-            let times = self.profiles[k].times.clone();
-            for &tp in &times {
+            for i in 0..self.profiles[k].times.len() {
+                let tp = self.profiles[k].times[i];
                 // One bit per (profile, time), in order (at most 64, checked at open).
                 let bit = 1u64 << index;
                 index += 1;
@@ -409,13 +426,12 @@ impl Writers {
         };
         let density = get(Field::Density, needs(ProfileField::Density))?;
         let pressure = get(Field::Pressure, needs(ProfileField::Pressure))?;
+        let mean_pressure = get(Field::Pressure, needs(ProfileField::MeanStress))?;
         let energy = get(Field::InternalEnergy, needs(ProfileField::InternalEnergy))?;
         let velocity = get(Field::Velocity, needs(ProfileField::Velocity))?;
         let stress = get(
             Field::Stress,
-            needs(ProfileField::MeanStress)
-                || needs(ProfileField::HoopStress)
-                || needs(ProfileField::RadialStress),
+            needs(ProfileField::HoopStress) || needs(ProfileField::RadialStress),
         )?;
         let mut rows: Vec<(f64, Vec<f64>)> = Vec::new();
         for a in 0..x.len() {
@@ -460,7 +476,8 @@ impl Writers {
                     ProfileField::InternalEnergy => energy[a],
                     ProfileField::Velocity => along(&velocity),
                     ProfileField::Displacement => along(&u),
-                    ProfileField::MeanStress => (0..d).map(|i| sigma(i, i)).sum::<f64>() / 3.0,
+                    // −p with p = −tr σ / 3 of the full 3×3 stress (σ_zz counts in plane strain).
+                    ProfileField::MeanStress => -mean_pressure[a],
                     ProfileField::RadialStress => (0..d)
                         .flat_map(|i| (0..d).map(move |j| (i, j)))
                         .map(|(i, j)| e[i] * sigma(i, j) * e[j])
@@ -621,7 +638,7 @@ pub fn run(
         counters.scale = scale;
         w.write(sim, &mut counters, false)?;
     }
-    let bar = progress_bar(opts.progress, end_time, max_steps);
+    let bar = progress_bar(opts.progress);
     let mut taken = 0u64;
     let mut finished = false;
     loop {
@@ -724,9 +741,10 @@ fn run_static(
 ) -> Result<RunSummary, RunError> {
     let end = s.time.end_time.unwrap_or(1.0);
     w.write(sim, counters, false)?;
-    let bar = progress_bar(opts.progress, end, u64::MAX);
+    let bar = progress_bar(opts.progress);
     {
         let mut observe = |v: &dyn View| -> Result<(), RunError> {
+            w.write(v, counters, false)?;
             if let Some(b) = &bar {
                 b.set_message(format!(
                     "pseudo-time {:.3e}, iteration {}",
@@ -839,7 +857,7 @@ fn read_header(input: &mut &[u8], scene: &Scene, case: &Case) -> Result<Counters
         return Err(bad("not a pdsph checkpoint"));
     }
     let n = u64_of(input)? as usize;
-    let tag = String::from_utf8(take(input, n.min(input.len()))?).map_err(|_| bad("bad tag"))?;
+    let tag = String::from_utf8(take(input, n)?).map_err(|_| bad("bad tag"))?;
     if tag != checkpoint_tag(scene, case) {
         return Err(bad(&format!(
             "written for another scene or case ({tag:?}; this run is {:?})",
@@ -855,7 +873,7 @@ fn read_header(input: &mut &[u8], scene: &Scene, case: &Case) -> Result<Counters
     })
 }
 
-fn progress_bar(on: bool, end_time: f64, max_steps: u64) -> Option<indicatif::ProgressBar> {
+fn progress_bar(on: bool) -> Option<indicatif::ProgressBar> {
     if !on {
         return None;
     }
@@ -863,7 +881,6 @@ fn progress_bar(on: bool, end_time: f64, max_steps: u64) -> Option<indicatif::Pr
     let style = indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% ETA {eta} {msg}")
         .expect("valid template");
     bar.set_style(style);
-    let _ = (end_time, max_steps);
     Some(bar)
 }
 

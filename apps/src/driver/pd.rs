@@ -452,7 +452,7 @@ where
         match &meta.scene.solver {
             sm::Solver::DynamicRelaxation(o) => {
                 let opts = adr_options(o);
-                self.solver.solve_adr(&opts, end_time, |p| {
+                let r = self.solver.solve_adr(&opts, end_time, |p| {
                     let v = PdView {
                         solver: p.solver,
                         meta,
@@ -460,11 +460,17 @@ where
                         iteration: Some(p.iteration as u64),
                     };
                     call(&v, &mut failure);
-                })?;
+                });
+                // The observer's failure (a NaN found by the guard) explains a solver error
+                // that follows it.
+                if let Some(f) = failure {
+                    return Err(f);
+                }
+                r?;
             }
             sm::Solver::QuasiStatic(o) => {
                 let opts = quasi_static_options(o);
-                self.solver.solve_quasi_static(&opts, end_time, |s| {
+                let r = self.solver.solve_quasi_static(&opts, end_time, |s| {
                     let v = PdView {
                         solver: s,
                         meta,
@@ -472,13 +478,17 @@ where
                         iteration: None,
                     };
                     call(&v, &mut failure);
-                })?;
+                });
+                if let Some(f) = failure {
+                    return Err(f);
+                }
+                r?;
             }
             sm::Solver::Explicit(_) => {
                 return Err(RunError::Solver("solve_static on an explicit scene".into()));
             }
         }
-        failure.map_or(Ok(()), Err)
+        Ok(())
     }
     fn save(&self, out: &mut Vec<u8>) {
         // The stable-step vote first (NaN: not yet found), so that a restarted run takes the

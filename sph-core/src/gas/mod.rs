@@ -732,6 +732,16 @@ where
         self.time
     }
 
+    /// Steps taken (as in [`GasSolver::diagnostics`], without its pass over the particles).
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// Neighbour-list rebuilds so far.
+    pub fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+
     /// The configuration.
     pub fn config(&self) -> &GasConfig {
         &self.cfg
