@@ -1141,10 +1141,14 @@ impl<T: Real, const D: usize> ForceContext<'_, T, D> {
                             stab_energy += wa * me.inv_m * z_a.norm_squared();
                         }
                         if VISC {
-                            // Branch-free: vx⁻ = min(v_AB · x_AB, 0) makes φ, and so the force,
-                            // vanish for separating pairs without a data-dependent branch.
+                            // Only approaching pairs (v_AB · x_AB < 0) feel the viscosity;
+                            // separating and relatively resting ones (most of a body at rest)
+                            // skip the rest of the term.
                             let eta = xi + du;
-                            let vx = (nb.v - me.v).dot(&eta).min(T::zero());
+                            let vx = (nb.v - me.v).dot(&eta);
+                            if vx >= T::zero() {
+                                continue;
+                            }
                             let delta = half * (me.delta + nb.delta);
                             let reg = visc.epsilon * delta;
                             let s2 = eta.norm_squared() + reg * reg;
