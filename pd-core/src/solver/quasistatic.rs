@@ -66,6 +66,9 @@ pub struct QuasiStaticReport {
     /// Linear solves that hit `max_linear` before their tolerance; their last iterate was
     /// used as the Newton step (the Newton residual, not the linear one, decides convergence).
     pub linear_unconverged: usize,
+    /// Symmetric-tangent solves where CG met an indefinite operator (past a limit load) and
+    /// BiCGSTAB solved instead.
+    pub indefinite_fallbacks: usize,
     /// Final ‖R‖ / load scale.
     pub residual: f64,
     /// Some increment stopped at the round-off floor above `tolerance`.
@@ -284,6 +287,7 @@ where
             linear_iterations: 0,
             residual_evaluations: 0,
             linear_unconverged: 0,
+            indefinite_fallbacks: 0,
             residual: f64::INFINITY,
             round_off_limited: false,
             wall_s: 0.0,
@@ -340,38 +344,9 @@ where
                     .min(0.5);
                 let rhs = flatten(&r);
                 let mut x = Mat::<f64>::zeros(n * D, 1);
-                let iters = if symmetric {
-                    let mut mem =
-                        MemBuffer::new(conjugate_gradient_scratch(&precond, &op, 1, Par::Seq));
-                    let params = CgParams {
-                        abs_tolerance: 0.0,
-                        rel_tolerance: eta,
-                        max_iters: opts.max_linear,
-                        ..Default::default()
-                    };
-                    match conjugate_gradient(
-                        x.as_mut(),
-                        &precond,
-                        &op,
-                        rhs.as_ref(),
-                        params,
-                        |_| {},
-                        Par::Seq,
-                        MemStack::new(&mut mem),
-                    ) {
-                        Ok(info) => info.iter_count,
-                        // x holds the last iterate: the Newton residual judges it.
-                        Err(CgError::NoConvergence { .. }) => {
-                            report.linear_unconverged += 1;
-                            opts.max_linear
-                        }
-                        Err(e) => {
-                            return Err(PdError::LinearSolver {
-                                what: format!("conjugate gradient: {e:?}"),
-                            });
-                        }
-                    }
-                } else {
+                // BiCGSTAB for a non-symmetric tangent, and for a symmetric one that has turned
+                // indefinite (past a limit load, where CG breaks down).
+                let bicg = |x: &mut Mat<f64>| -> (usize, bool) {
                     let mut mem = MemBuffer::new(bicgstab_scratch(
                         &precond,
                         &IdentityPrecond { dim: n * D },
@@ -396,13 +371,49 @@ where
                         Par::Seq,
                         MemStack::new(&mut mem),
                     ) {
-                        Ok(info) => info.iter_count,
-                        Err(BicgError::NoConvergence { .. }) => {
-                            report.linear_unconverged += 1;
-                            opts.max_linear
-                        }
+                        Ok(info) => (info.iter_count, false),
+                        // x holds the last iterate: the Newton residual judges it.
+                        Err(BicgError::NoConvergence { .. }) => (opts.max_linear, true),
                     }
                 };
+                let (iters, unconverged) = if symmetric {
+                    let mut mem =
+                        MemBuffer::new(conjugate_gradient_scratch(&precond, &op, 1, Par::Seq));
+                    let params = CgParams {
+                        abs_tolerance: 0.0,
+                        rel_tolerance: eta,
+                        max_iters: opts.max_linear,
+                        ..Default::default()
+                    };
+                    match conjugate_gradient(
+                        x.as_mut(),
+                        &precond,
+                        &op,
+                        rhs.as_ref(),
+                        params,
+                        |_| {},
+                        Par::Seq,
+                        MemStack::new(&mut mem),
+                    ) {
+                        Ok(info) => (info.iter_count, false),
+                        Err(CgError::NoConvergence { .. }) => (opts.max_linear, true),
+                        Err(CgError::NonPositiveDefiniteOperator) => {
+                            report.indefinite_fallbacks += 1;
+                            x.fill(0.0);
+                            bicg(&mut x)
+                        }
+                        Err(e) => {
+                            return Err(PdError::LinearSolver {
+                                what: format!("conjugate gradient: {e:?}"),
+                            });
+                        }
+                    }
+                } else {
+                    bicg(&mut x)
+                };
+                if unconverged {
+                    report.linear_unconverged += 1;
+                }
                 if x.col(0).iter().any(|v| !v.is_finite()) {
                     return Err(PdError::LinearSolver {
                         what: format!("{} produced a non-finite Newton step", report.method),
