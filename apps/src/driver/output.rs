@@ -3,7 +3,8 @@
 //!
 //! Files written in the output folder (all with provenance):
 //! - `frames.pvd` + `frames_NNNNNN.vtu`: the `[output.vtk]` fields;
-//! - `series.csv`: `time` then the `[output.series]` quantities and the probes' columns;
+//! - `series.csv`: `time`, `step`, then the `[output.series]` quantities and the probes'
+//!   columns;
 //! - `profile.NAME.csv`: `time`, `s` (or `r`), the profile's fields, one block per time;
 //! - `NAME.png`: the `[output.plots]`, drawn at the end from the series and profiles;
 //! - `checkpoint.bin`: the latest checkpoint (with `[output.checkpoint]` or `--checkpoint`);
@@ -170,6 +171,12 @@ struct Writers {
     last_row: Option<(u64, u64)>,
 }
 
+/// Whether an output is to be written: when due (always at the end) and not already written
+/// at this (step, time).
+fn fresh(last: bool, due: bool, written: Option<(u64, u64)>, key: Option<(u64, u64)>) -> bool {
+    (last || due) && written != key
+}
+
 fn out_err(e: impl std::fmt::Display) -> RunError {
     RunError::Output(e.to_string())
 }
@@ -241,7 +248,7 @@ impl Writers {
                 Some(se) => (Schedule::of(se.interval, se.every), se.quantities.clone()),
                 None => (Schedule::Every(1), Vec::new()),
             };
-            let mut columns = vec!["time".to_string()];
+            let mut columns = vec!["time".to_string(), "step".to_string()];
             for q in &quantities {
                 columns.extend(q.columns(d));
             }
@@ -332,18 +339,16 @@ impl Writers {
         let (t, step) = (v.time(), v.steps());
         let key = Some((step, t.to_bits()));
         if let Some((series, schedule, fields)) = &mut self.vtk
-            && (last || schedule.due(t, step, c.frames))
-            && self.last_frame != key
+            && fresh(last, schedule.due(t, step, c.frames), self.last_frame, key)
         {
             series.write(&v.frame(fields)?).map_err(out_err)?;
             c.frames = schedule.advance(t, c.frames);
             self.last_frame = key;
         }
         if let Some((w, schedule, quantities)) = &mut self.series
-            && (last || schedule.due(t, step, c.rows))
-            && self.last_row != key
+            && fresh(last, schedule.due(t, step, c.rows), self.last_row, key)
         {
-            let mut row = vec![t];
+            let mut row = vec![t, step as f64];
             for q in quantities.iter() {
                 row.extend(v.quantity(q)?);
             }

@@ -58,6 +58,7 @@ where
                 body_of,
             },
             info,
+            static_steps: 0,
             vote: None,
         }))
     }
@@ -77,6 +78,8 @@ where
     solver: PdSolver<T, D, M>,
     meta: Meta,
     info: RunInfo,
+    /// Steps of the static solve done (ADR iterations or load increments; 0 before it).
+    static_steps: u64,
     /// The stable-step vote, found once (the body's stiffness hardly changes at the strains a
     /// solid survives; a run that compresses strongly should give a fixed, smaller Δt).
     vote: Option<f64>,
@@ -332,7 +335,7 @@ where
             solver: &self.solver,
             meta: &self.meta,
             displacement: None,
-            iteration: None,
+            iteration: (self.static_steps > 0).then_some(self.static_steps),
         }
     }
 }
@@ -466,16 +469,19 @@ where
                 if let Some(f) = failure {
                     return Err(f);
                 }
-                r?;
+                self.static_steps = r?.iterations as u64;
             }
             sm::Solver::QuasiStatic(o) => {
                 let opts = quasi_static_options(o);
+                // The load increments count as the steps of a Newton–Krylov solve.
+                let mut increment = 0u64;
                 let r = self.solver.solve_quasi_static(&opts, end_time, |s| {
+                    increment += 1;
                     let v = PdView {
                         solver: s,
                         meta,
                         displacement: None,
-                        iteration: None,
+                        iteration: Some(increment),
                     };
                     call(&v, &mut failure);
                 });
@@ -483,6 +489,7 @@ where
                     return Err(f);
                 }
                 r?;
+                self.static_steps = increment;
             }
             sm::Solver::Explicit(_) => {
                 return Err(RunError::Solver("solve_static on an explicit scene".into()));

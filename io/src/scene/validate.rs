@@ -1629,8 +1629,10 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
         for (i, y) in pl.y.iter().enumerate() {
             let ok = known.contains(y)
                 || profile_columns.iter().any(|(prof, cols)| {
-                    y.strip_prefix(&format!("{prof}."))
-                        .is_some_and(|c| cols.contains(&c.to_string()))
+                    // `PROFILE.COLUMN` of a profile whose abscissa is the plot's x.
+                    cols[0] == pl.x
+                        && y.strip_prefix(&format!("{prof}."))
+                            .is_some_and(|c| cols.contains(&c.to_string()))
                 });
             if !ok {
                 v.f.expected(
