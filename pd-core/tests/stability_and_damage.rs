@@ -109,14 +109,17 @@ fn zero_energy_mode_control() {
 /// C = 0.002: 4.7×, 1.1 %, 1.3 %; 0.005: 9.6×, 2.4 %, 2.5 %; 0.01: 17×, 3.9 %, 3.2 %;
 /// 0.05: 95×, 7.0 %, 4.4 %. The issue asks for ≥ 10× with < 2 %: Silling's spring form does
 /// not reach both at once here (at 10× the mean response moves by about 2.5 %), because the
-/// modes it resists are forced by the wall itself, so resisting them changes the impact. The
-/// test holds what the formulation gives at C = 0.006 — at least 10× with a change below 3 %
-/// — and the gap is recorded in the issue's closing note (a viscous hourglass term, which
-/// damps the non-affine motion without stiffening it, is the next thing to try).
+/// modes it resists are forced by the wall itself, so resisting them changes the impact. A
+/// viscous variant (the same force on the non-affine part of the mid-step velocity, with
+/// G_v = C_v D ρ c_p δ) was tried and is worse: C_v = 0.02 gives 8.7× for 3.1 % / 2.3 %,
+/// C_v = 0.05 gives 20× for 5.1 % / 3.8 %; it was not kept. The test holds what the spring
+/// form gives at C = 0.006 — at least 10× with a change below 3 % — and the gap is recorded
+/// in the issue's closing note. Both runs use the controlled body's (slightly smaller) time
+/// step, so the histories compare at the same times (C = 0.006 shortens it by 0.09 %).
 #[test]
 fn zero_energy_mode_control_on_impact() {
     let dx = 0.01;
-    let run = |c: Option<f64>| {
+    let make = |c: Option<f64>| {
         let body = block::<f64>([16, 6, 6], dx, [0.0; 3]);
         let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
         let options = Options {
@@ -124,14 +127,22 @@ fn zero_energy_mode_control_on_impact() {
             ..Options::bare(3)
         };
         let model = LinearElastic::new(1e8, 0.25).unwrap();
-        let c_p = model.elasticity().p_wave_speed(1800.0);
         let mut s = PdSolver::new(body, bonds, model, options).unwrap();
         s.add_wall(RigidWall {
             point: Vector3::zeros(),
             normal: Vector3::x(),
         });
         s.set_velocity(|_, _| Vector3::new(-10.0, 0.0, 0.0));
-        let dt = s.stable_time_step();
+        s
+    };
+    let c_on = 0.006;
+    let dt = make(Some(c_on)).stable_time_step();
+    let c_p = LinearElastic::new(1e8, 0.25)
+        .unwrap()
+        .elasticity()
+        .p_wave_speed(1800.0);
+    let run = |c: Option<f64>| {
+        let mut s = make(c);
         let steps = (4.0 * 16.0 * dx / c_p / dt).ceil() as usize;
         let (mut norm_max, mut history) = (0.0f64, Vec::with_capacity(steps));
         for _ in 0..steps {
@@ -144,7 +155,7 @@ fn zero_energy_mode_control_on_impact() {
         (norm_max, history)
     };
     let (off, h_off) = run(None);
-    let (on, h_on) = run(Some(0.006));
+    let (on, h_on) = run(Some(c_on));
     let peak = h_off.iter().fold(0.0f64, |m, x| m.max(x.0.abs()));
     let d_stress = h_off
         .iter()
