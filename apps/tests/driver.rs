@@ -371,3 +371,55 @@ fn the_shock_tube_binary_runs_the_scene_through_the_driver_at_two_resolutions() 
     assert!(l1[1] < 0.7 * l1[0], "L1 error of rho {l1:?}");
     assert!(dir.join("n450/profile.final.csv").exists());
 }
+
+#[test]
+fn the_soil_column_binary_runs_its_dynamic_cases_through_the_driver() {
+    // The dynamic scene on a 2 m column for 0.05 s (1.6 periods of 4 H / c_p), so the
+    // check runs in seconds; the full column is the binary's job.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let dir = out_dir("soil-column");
+    let scenes = dir.join("scenes");
+    std::fs::create_dir_all(&scenes).unwrap();
+    let text = std::fs::read_to_string(root.join("scenes/soil-column-dynamic.toml")).unwrap();
+    let short = text
+        .replace("max = [1.0, 1.0, 10.0]", "max = [1.0, 1.0, 2.0]")
+        .replace("min = [-inf, -inf, 9.9]", "min = [-inf, -inf, 1.9]")
+        .replace(
+            "position = [0.55, 0.55, 9.95]",
+            "position = [0.55, 0.55, 1.95]",
+        )
+        .replace("end_time = 1.0", "end_time = 0.05");
+    assert_ne!(short, text);
+    std::fs::write(scenes.join("soil-column-dynamic.toml"), short).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_soil-column"))
+        .args(["--only", "dynamic", "--threads", "2"])
+        .args(["--scenes", scenes.to_str().unwrap()])
+        .args(["--out", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let t = pdsph_io::csv::read_table(dir.join("dynamic.csv")).unwrap();
+    let (u, period) = (
+        t.column("amplitude_error").unwrap(),
+        t.column("period_error").unwrap(),
+    );
+    let u_max = t.column("u_max_m").unwrap();
+    assert_eq!(u.len(), 3);
+    // Measured: amplitude −4.3 % (20 spacings along the column, sampled every 10 steps),
+    // period +0.8 %; the bounds leave room for neither to be wrong by a factor.
+    for (a, p) in u.iter().zip(&period) {
+        assert!(a.abs() < 0.1 && p.abs() < 0.02, "amplitude {a}, period {p}");
+    }
+    // Linear elasticity: the 2 and 4 kPa answers scale with the load (to the finite-strain
+    // correction, p/M ≈ 1e-5).
+    assert!((u_max[1] / u_max[0] - 2.0).abs() < 1e-3, "{u_max:?}");
+    assert!((u_max[2] / u_max[0] - 4.0).abs() < 2e-3, "{u_max:?}");
+    for case in ["1kPa", "2kPa", "4kPa"] {
+        assert!(dir.join("dynamic").join(case).join("series.csv").exists());
+    }
+}

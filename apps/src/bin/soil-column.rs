@@ -21,22 +21,24 @@
 //!    q_u = 2 c cos φ / (1 − sin φ). Writes `DIR/yield.csv`, `DIR/yield_history.csv`,
 //!    `DIR/yield.png` and VTK frames with the plastic strain (`DIR/yield/frames.pvd`).
 //!
+//! Every case runs through the driver of `pdsph run` (the same pipeline, series, frames and
+//! plots, in `DIR/static/<case>/`, `DIR/dynamic/<case>/` and `DIR/yield/`); the verification
+//! reads the cases' `series.csv` (the `mean_displacement` of the top set, the reaction of the
+//! pushed face) and the generated particles (the top layer's height, the column's).
+//!
 //! `soil-column [--out DIR] [--scenes DIR] [--threads N] [--only static|dynamic|yield]`
 
 use clap::Parser;
-use constitutive::ConstitutiveModel;
-use neighbors::{Dim, DimOps, Real};
-use pd_core::PdSolver;
-use pdsph_apps::pd_build::{BuildError, PdCase, PdJob, adr_options, quasi_static_options, run_pd};
+use pdsph_apps::driver::RunError;
+use pdsph_apps::driver::cases::{CaseRun, CasesError, SceneRuns, run_listed, series_column};
 use pdsph_io::csv::SeriesWriter;
+use pdsph_io::generate::generate;
 use pdsph_io::plot::{LinePlot, Series, Style, write_png};
 use pdsph_io::provenance::Provenance;
 use pdsph_io::scene::model as sm;
-use pdsph_io::scene::{Case, Scene};
-use pdsph_io::vtk::{Frame, FrameSeries};
-use std::path::PathBuf;
+use pdsph_io::scene::{Case, Pipeline, Scene};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
 
 #[derive(Parser)]
 #[command(
@@ -60,40 +62,68 @@ struct Cli {
 
 type Error = Box<dyn std::error::Error>;
 
-/// The mean reference height of a set and its mean downward displacement.
-fn layer<T: Real, const D: usize, M: ConstitutiveModel<T, D>>(
-    s: &PdSolver<T, D, M>,
-    set: &[u32],
-) -> (f64, f64)
-where
-    Dim<D>: DimOps<D>,
-{
-    let n = set.len() as f64;
+fn output(e: impl std::fmt::Display) -> RunError {
+    RunError::Output(e.to_string())
+}
+
+fn load(path: &Path) -> Result<Scene, Error> {
+    Scene::load(path).map_err(|e| CasesError::Input(e.to_string()).into())
+}
+
+/// The scene's labelled cases (the unlabelled base when it has no sweep).
+fn labelled(scene: &Scene) -> Vec<(String, Case)> {
+    scene
+        .runs()
+        .into_iter()
+        .map(|c| (c.label.clone().unwrap_or_else(|| "run".into()), c.clone()))
+        .collect()
+}
+
+/// The reference particles of a case: the mean height of set `key` and the column's top
+/// surface (the highest particle plus half a spacing).
+fn heights(r: &CaseRun<'_>, key: &str) -> Result<(f64, f64), RunError> {
+    let p = generate::<f64, 3>(r.scene, r.case).map_err(output)?;
+    let set = p
+        .selection(key)
+        .ok_or_else(|| output(format!("no particle set {key}")))?;
     let z = set
+        .indices
         .iter()
-        .map(|&i| s.body().reference[i as usize][D - 1].to_f64())
+        .map(|&i| p.position[i as usize][2])
         .sum::<f64>()
-        / n;
-    (z, sinking(s.displacement(), set))
+        / set.indices.len() as f64;
+    let spacing = p.bodies.first().map_or(0.0, |b| b.spacing);
+    let top = p
+        .position
+        .iter()
+        .map(|x| x[2])
+        .fold(f64::NEG_INFINITY, f64::max)
+        + 0.5 * spacing;
+    Ok((z, top))
 }
 
-/// The mean downward displacement of a set.
-fn sinking<T: Real, const D: usize>(u: &[nalgebra::SVector<T, D>], set: &[u32]) -> f64 {
-    set.iter()
-        .map(|&i| -u[i as usize][D - 1].to_f64())
-        .sum::<f64>()
-        / set.len() as f64
+/// (step, time, downward mean displacement of set `key`) of every row of a case's series.
+fn sinking(r: &CaseRun<'_>, key: &str) -> Result<Vec<(u64, f64, f64)>, RunError> {
+    let u = series_column(&r.dir, &format!("mean_displacement.{key}_z"))?;
+    let t = series_column(&r.dir, "time")?;
+    let k = series_column(&r.dir, "step")?;
+    Ok(k.iter()
+        .zip(&t)
+        .zip(&u)
+        .map(|((&k, &t), &u)| (k as u64, t, -u))
+        .collect())
 }
 
-fn provenance(scene: &Scene, case: &Case) -> Provenance {
+fn provenance<V>(runs: &SceneRuns<V>) -> Provenance {
+    let s = &runs.scene.cases[0].scene;
     Provenance::new(
         "soil-column",
-        &scene.source,
-        case.label.as_deref(),
-        case.scene.precision.name(),
-        case.scene.dimension,
-        rayon::current_num_threads(),
-        vec!["peridynamics".into()],
+        &runs.scene.source,
+        None,
+        s.precision.name(),
+        s.dimension,
+        runs.threads,
+        Pipeline::of(s).labels(),
     )
 }
 
@@ -115,18 +145,6 @@ fn top_pressure(s: &sm::SceneFile) -> f64 {
     }
 }
 
-/// Runs a job in the case's precision.
-fn run_case<O, J: PdJob<f64, 3, Output = O> + PdJob<f32, 3, Output = O>>(
-    scene: &Scene,
-    case: &Case,
-    job: J,
-) -> Result<O, BuildError> {
-    match case.scene.precision {
-        sm::Precision::F64 => run_pd::<f64, 3, _>(scene, case, job),
-        sm::Precision::F32 => run_pd::<f32, 3, _>(scene, case, job),
-    }
-}
-
 // --- static ---------------------------------------------------------------------------------
 
 struct StaticResult {
@@ -136,49 +154,55 @@ struct StaticResult {
     /// (time, u_top) after each quasi-static increment.
     path: Vec<(f64, f64)>,
     /// (pseudo-step, u_top) during ADR.
-    relaxation: Vec<(usize, f64)>,
+    relaxation: Vec<(u64, f64)>,
 }
 
-struct StaticJob;
-
-impl<T: Real> PdJob<T, 3> for StaticJob {
-    type Output = StaticResult;
-    fn run<M: ConstitutiveModel<T, 3> + 'static>(
-        self,
-        mut s: PdSolver<T, 3, M>,
-        case: &PdCase<T, 3>,
-    ) -> Result<StaticResult, BuildError> {
-        let top = case.sets["loads.top"].clone();
-        let end = case.scene.time.end_time.unwrap_or(0.0);
-        let start = Instant::now();
-        let (mut path, mut relaxation) = (Vec::new(), Vec::new());
-        match &case.scene.solver {
-            sm::Solver::DynamicRelaxation(o) => {
-                let opts = adr_options(o);
-                s.solve_adr(&opts, end, |p| {
-                    relaxation.push((p.iteration, sinking(p.displacement, &top)))
-                })?;
-            }
-            sm::Solver::QuasiStatic(o) => {
-                let opts = quasi_static_options(o);
-                s.solve_quasi_static(&opts, end, |s| path.push((s.time(), layer(s, &top).1)))?;
-            }
-            sm::Solver::Explicit(_) => {
-                return Err(BuildError::Unsupported(
-                    "an explicit solver for a static case".into(),
-                ));
-            }
+fn static_verify(r: &CaseRun<'_>) -> Result<StaticResult, RunError> {
+    let rows = sinking(r, "loads.top")?;
+    let (z, _) = heights(r, "loads.top")?;
+    let u_top = rows.last().map_or(f64::NAN, |x| x.2);
+    let adr = matches!(r.case.scene.solver, sm::Solver::DynamicRelaxation(_));
+    let (mut path, mut relaxation) = (Vec::new(), Vec::new());
+    for &(k, t, u) in rows.iter().filter(|x| x.0 > 0) {
+        if adr {
+            relaxation.push((k, u));
+        } else {
+            path.push((t, u));
         }
-        let wall_s = start.elapsed().as_secs_f64();
-        let (z, u_top) = layer(&s, &top);
-        Ok(StaticResult {
-            z,
-            u_top,
-            wall_s,
-            path,
-            relaxation,
-        })
     }
+    Ok(StaticResult {
+        z,
+        u_top,
+        wall_s: r.summary.wall_s,
+        path,
+        relaxation,
+    })
+}
+
+/// The static cases of a scene, each run by the driver into `out/<case>/`; a relaxation
+/// writes its series every 100 pseudo-steps (its pseudo-time stands still).
+fn static_runs(
+    scene: Scene,
+    out: &Path,
+    threads: Option<usize>,
+) -> Result<SceneRuns<StaticResult>, Error> {
+    let mut cases = labelled(&scene);
+    for (_, c) in &mut cases {
+        if matches!(c.scene.solver, sm::Solver::DynamicRelaxation(_))
+            && let Some(se) = c.scene.output.series.as_mut()
+        {
+            se.interval = None;
+            se.every = Some(100);
+        }
+    }
+    Ok(run_listed(
+        scene,
+        &cases,
+        out,
+        threads,
+        "soil-column",
+        static_verify,
+    )?)
 }
 
 struct StaticRow {
@@ -190,9 +214,9 @@ struct StaticRow {
     rel: f64,
 }
 
-/// Runs every sweep case of a static column scene, writing table rows.
+/// Writes the table rows of a static column scene's finished cases.
 fn static_cases(
-    scene: &Scene,
+    runs: &SceneRuns<StaticResult>,
     tables: &mut [(sm::Precision, &mut SeriesWriter)],
     history: Option<&mut SeriesWriter>,
     adr: Option<&mut SeriesWriter>,
@@ -200,7 +224,7 @@ fn static_cases(
 ) -> Result<Vec<StaticRow>, Error> {
     let mut rows = Vec::new();
     let (mut history, mut adr) = (history, adr);
-    for case in scene.cases.iter().filter(|c| c.label.is_some()) {
+    for ((_, r), case) in runs.results.iter().zip(runs.scene.runs()) {
         let s = &case.scene;
         let load = top_pressure(s);
         let loading = match s.loads.get("top").unwrap().time_function {
@@ -212,7 +236,6 @@ fn static_cases(
             sm::Solver::QuasiStatic(_) => "krylov",
             sm::Solver::Explicit(_) => "explicit",
         };
-        let r = run_case(scene, case, StaticJob)?;
         let exact = load * r.z / p_wave_modulus(s);
         let rel = r.u_top / exact - 1.0;
         // Our finite-strain formulation's own exact answer (rate form integrated in uniaxial
@@ -280,8 +303,13 @@ fn static_cases(
 }
 
 fn static_part(cli: &Cli) -> Result<(), Error> {
-    let scene = Scene::load(cli.scenes.join("soil-column.toml"))?;
-    let prov = provenance(&scene, &scene.cases[0]);
+    println!("Static column (Sec. 5.1): the top layer against u = p z / M");
+    let runs = static_runs(
+        load(&cli.scenes.join("soil-column.toml"))?,
+        &cli.out.join("static"),
+        cli.threads,
+    )?;
+    let prov = provenance(&runs);
     let header = [
         "load_pa",
         "loading",
@@ -307,9 +335,8 @@ fn static_part(cli: &Cli) -> Result<(), Error> {
         &prov,
     )?;
     let mut plot = Vec::new();
-    println!("Static column (Sec. 5.1): the top layer against u = p z / M");
     let rows = static_cases(
-        &scene,
+        &runs,
         &mut [
             (sm::Precision::F64, &mut t64),
             (sm::Precision::F32, &mut t32),
@@ -330,15 +357,19 @@ fn static_part(cli: &Cli) -> Result<(), Error> {
         (900, 600),
     )?;
 
-    let layer_scene = Scene::load(cli.scenes.join("soil-column-layer-bc.toml"))?;
+    println!("The same column with rollers on the outer layer and the pressure on the top layer:");
+    let layer_runs = static_runs(
+        load(&cli.scenes.join("soil-column-layer-bc.toml"))?,
+        &cli.out.join("static-layer-bc"),
+        cli.threads,
+    )?;
     let mut tl = SeriesWriter::create(
         cli.out.join("table2_layer_bc.csv"),
         &header,
-        &provenance(&layer_scene, &layer_scene.cases[0]),
+        &provenance(&layer_runs),
     )?;
-    println!("The same column with rollers on the outer layer and the pressure on the top layer:");
     let layer_rows = static_cases(
-        &layer_scene,
+        &layer_runs,
         &mut [(sm::Precision::F64, &mut tl)],
         None,
         None,
@@ -406,73 +437,36 @@ fn static_part(cli: &Cli) -> Result<(), Error> {
 // --- dynamic --------------------------------------------------------------------------------
 
 struct DynamicResult {
+    /// (time, u_top).
     history: Vec<(f64, f64)>,
     wall_s: f64,
+    /// The column's height H.
     height: f64,
 }
 
-struct DynamicJob;
-
-impl<T: Real> PdJob<T, 3> for DynamicJob {
-    type Output = DynamicResult;
-    fn run<M: ConstitutiveModel<T, 3> + 'static>(
-        self,
-        mut s: PdSolver<T, 3, M>,
-        case: &PdCase<T, 3>,
-    ) -> Result<DynamicResult, BuildError> {
-        let top = case.sets["loads.top"].clone();
-        let dt = T::c(case.scene.time.dt.expect("the dynamic scene gives dt"));
-        if let sm::Solver::Explicit(e) = &case.scene.solver {
-            match (s.check_time_step(dt), e.unstable_dt) {
-                (Ok(c), _) => println!(
-                    "  Δt = {:.3e} s within the stable {:.3e} s ({})",
-                    dt.to_f64(),
-                    c.stable,
-                    c.how
-                ),
-                (Err(err), sm::UnstableDt::Error) => return Err(err.into()),
-                (Err(err), sm::UnstableDt::Warn) => eprintln!("soil-column: warning: {err}"),
-            }
-        }
-        let end = case
-            .scene
-            .time
-            .end_time
-            .expect("the dynamic scene gives an end time");
-        let every = case
-            .scene
-            .output
-            .series
-            .as_ref()
-            .and_then(|o| o.every)
-            .unwrap_or(10);
-        let start = Instant::now();
-        let mut history = vec![(0.0, 0.0)];
-        let steps = (end / dt.to_f64()).round() as u64;
-        for k in 1..=steps {
-            s.step(dt)?;
-            if k % every == 0 {
-                history.push((s.time(), layer(&s, &top).1));
-            }
-        }
-        let height = case
-            .particles
-            .position
-            .iter()
-            .map(|x| x[2].to_f64())
-            .fold(f64::NEG_INFINITY, f64::max)
-            + 0.5 * case.spacing;
-        Ok(DynamicResult {
-            history,
-            wall_s: start.elapsed().as_secs_f64(),
-            height,
-        })
-    }
-}
-
 fn dynamic_part(cli: &Cli) -> Result<(), Error> {
-    let scene = Scene::load(cli.scenes.join("soil-column-dynamic.toml"))?;
-    let prov = provenance(&scene, &scene.cases[0]);
+    println!("\nDynamic column: undamped step load, top between 0 and 2 p H / M, period 4 H / c_p");
+    let scene = load(&cli.scenes.join("soil-column-dynamic.toml"))?;
+    let cases = labelled(&scene);
+    let runs = run_listed(
+        scene,
+        &cases,
+        &cli.out.join("dynamic"),
+        cli.threads,
+        "soil-column",
+        |r| {
+            let history = sinking(r, "loads.top")?
+                .into_iter()
+                .map(|(_, t, u)| (t, u))
+                .collect();
+            Ok(DynamicResult {
+                history,
+                wall_s: r.summary.wall_s,
+                height: heights(r, "loads.top")?.1,
+            })
+        },
+    )?;
+    let prov = provenance(&runs);
     let mut table = SeriesWriter::create(
         cli.out.join("dynamic.csv"),
         &[
@@ -493,11 +487,9 @@ fn dynamic_part(cli: &Cli) -> Result<(), Error> {
         &prov,
     )?;
     let mut plot = Vec::new();
-    println!("\nDynamic column: undamped step load, top between 0 and 2 p H / M, period 4 H / c_p");
-    for case in scene.cases.iter().filter(|c| c.label.is_some()) {
+    for ((_, r), case) in runs.results.iter().zip(runs.scene.runs()) {
         let s = &case.scene;
         let load = top_pressure(s);
-        let r = run_case(&scene, case, DynamicJob)?;
         let m = p_wave_modulus(s);
         let rho = s
             .materials
@@ -590,73 +582,9 @@ struct YieldResult {
     wall_s: f64,
 }
 
-struct YieldJob {
-    out: PathBuf,
-    provenance: Provenance,
-}
-
-impl<T: Real> PdJob<T, 3> for YieldJob {
-    type Output = YieldResult;
-    fn run<M: ConstitutiveModel<T, 3> + 'static>(
-        self,
-        mut s: PdSolver<T, 3, M>,
-        case: &PdCase<T, 3>,
-    ) -> Result<YieldResult, BuildError> {
-        let top = case.sets["boundaries.top"].clone();
-        let sm::Solver::QuasiStatic(o) = &case.scene.solver else {
-            return Err(BuildError::Unsupported(
-                "the yield check is quasi-static".into(),
-            ));
-        };
-        let opts = quasi_static_options(o);
-        let end = case.scene.time.end_time.expect("an end time");
-        let vtk_every = case
-            .scene
-            .output
-            .vtk
-            .as_ref()
-            .and_then(|v| v.interval)
-            .unwrap_or(end);
-        let mut frames =
-            FrameSeries::new(self.out.join("yield"), "frames", self.provenance.clone());
-        let mut next_frame = 0.0;
-        let mut history = vec![(0.0, 0.0, 0.0)];
-        let mut failure: Option<String> = None;
-        let start = Instant::now();
-        s.solve_quasi_static(&opts, end, |s| {
-            let load = -s.reaction_force(&top)[2];
-            history.push((s.time(), layer(s, &top).1, load));
-            if s.time() + 1e-9 >= next_frame && failure.is_none() {
-                next_frame += vtk_every;
-                let mut frame = Frame::new(s.time(), s.steps(), &s.positions());
-                let eps: Vec<T> = s
-                    .states()
-                    .iter()
-                    .map(|st| s.model().plastic_strain(st))
-                    .collect();
-                let r = frame
-                    .vector("displacement", s.displacement())
-                    .and_then(|f| f.scalar("plastic_strain", &eps));
-                if let Err(e) = r.map(|_| ()).and_then(|_| frames.write(&frame).map(|_| ())) {
-                    failure = Some(e.to_string());
-                }
-            }
-        })?;
-        if let Some(e) = failure {
-            return Err(BuildError::Unsupported(format!("writing VTK: {e}")));
-        }
-        Ok(YieldResult {
-            history,
-            wall_s: start.elapsed().as_secs_f64(),
-        })
-    }
-}
-
 fn yield_part(cli: &Cli) -> Result<(), Error> {
-    let scene = Scene::load(cli.scenes.join("soil-column-unconfined.toml"))?;
-    let case = &scene.cases[0];
-    let s = &case.scene;
-    let prov = provenance(&scene, case);
+    let scene = load(&cli.scenes.join("soil-column-unconfined.toml"))?;
+    let s = &scene.cases[0].scene;
     let (_, m) = s.materials.iter().next().unwrap();
     let sm::Material::DruckerPrager(dp) = m else {
         return Err("the unconfined column is Drucker–Prager soil".into());
@@ -668,14 +596,21 @@ fn yield_part(cli: &Cli) -> Result<(), Error> {
         "\nUnconfined column: the peak load against q_u × area = {:.4e} N",
         q_u * area
     );
-    let r = run_case(
-        &scene,
-        case,
-        YieldJob {
-            out: cli.out.clone(),
-            provenance: prov.clone(),
-        },
-    )?;
+    let cases = vec![("yield".to_string(), scene.cases[0].clone())];
+    let runs = run_listed(scene, &cases, &cli.out, cli.threads, "soil-column", |r| {
+        let load = series_column(&r.dir, "reaction_force.top_z")?;
+        let history = sinking(r, "boundaries.top")?
+            .into_iter()
+            .zip(load)
+            .map(|((_, t, u), f)| (t, u, -f))
+            .collect();
+        Ok(YieldResult {
+            history,
+            wall_s: r.summary.wall_s,
+        })
+    })?;
+    let prov = provenance(&runs);
+    let r = &runs.results[0].1;
     let mut hist = SeriesWriter::create(
         cli.out.join("yield_history.csv"),
         &["time_s", "top_displacement_m", "load_n"],
@@ -728,14 +663,6 @@ fn yield_part(cli: &Cli) -> Result<(), Error> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    if let Some(t) = cli.threads
-        && let Err(e) = rayon::ThreadPoolBuilder::new()
-            .num_threads(t)
-            .build_global()
-    {
-        eprintln!("soil-column: error: --threads: {e}");
-        return ExitCode::from(2);
-    }
     let parts: Vec<&str> = match cli.only.as_deref() {
         None => vec!["static", "dynamic", "yield"],
         Some(p @ ("static" | "dynamic" | "yield")) => vec![p],
@@ -754,7 +681,10 @@ fn main() -> ExitCode {
         };
         if let Err(e) = r {
             eprintln!("soil-column: error: {e}");
-            return ExitCode::from(1);
+            return match e.downcast_ref::<CasesError>() {
+                Some(c) => c.exit_code(),
+                None => ExitCode::from(1),
+            };
         }
     }
     ExitCode::SUCCESS

@@ -1,6 +1,7 @@
 //! Running every case of a scene through the driver, for the verification binaries that
-//! post-process the driver's outputs (`gas-ball`, `tnt-slab`): one place for loading the
-//! scene, the thread pool, the per-case output folders and the exit codes.
+//! post-process the driver's outputs (`gas-ball`, `tnt-slab`, `shock-tube`, `soil-column`):
+//! one place for loading the scene, the thread pool, the per-case output folders and the exit
+//! codes.
 
 use super::{RunError, RunOptions, RunSummary, Simulation, build, run};
 use pdsph_io::scene::{Case, Scene};
@@ -28,6 +29,8 @@ impl CasesError {
         })
     }
 }
+
+impl std::error::Error for CasesError {}
 
 impl std::fmt::Display for CasesError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {

@@ -496,6 +496,7 @@ where
             | Quantity::MaxDamage
             | Quantity::FragmentCount
             | Quantity::ReactionForce(_)
+            | Quantity::MeanDisplacement(_)
             | Quantity::EjectaHeight(_) => {
                 return Err(RunError::Unsupported(format!(
                     "series quantity {:?} in a scene without solids",

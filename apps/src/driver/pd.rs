@@ -272,6 +272,18 @@ where
                 let set = self.set(&format!("boundaries.{}", r.boundary))?;
                 s.reaction_force(set).iter().copied().collect()
             }
+            Quantity::MeanDisplacement(md) => {
+                let set = self.set(&md.set)?;
+                let u = self.u();
+                let mut sum = [0.0f64; D];
+                for &a in set {
+                    for (k, c) in sum.iter_mut().enumerate() {
+                        *c += u[a as usize][k].to_f64();
+                    }
+                }
+                let count = set.len().max(1) as f64;
+                sum.iter().map(|c| c / count).collect()
+            }
             Quantity::InternalEnergy
             | Quantity::ChemicalEnergy
             | Quantity::GasMeanPressure

@@ -1312,6 +1312,17 @@ pub enum Quantity {
     FrontRadius(FrontRadius),
     /// Total reaction force on a boundary set (N), D columns `reaction_force.<set>_x`, ….
     ReactionForce(ReactionForce),
+    /// Mean displacement of a boundary or load set (m), D columns
+    /// `mean_displacement.<set>_x`, … (e.g. the top layer of the soil column).
+    MeanDisplacement(MeanDisplacement),
+}
+
+/// Mean displacement of a particle set.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MeanDisplacement {
+    /// The set: `boundaries.NAME` or `loads.NAME`.
+    pub set: String,
 }
 
 /// Reaction force of a boundary set.
@@ -1347,6 +1358,7 @@ impl Quantity {
             Quantity::EjectaHeight(_) => "ejecta_height",
             Quantity::FrontRadius(_) => "front_radius",
             Quantity::ReactionForce(_) => "reaction_force",
+            Quantity::MeanDisplacement(_) => "mean_displacement",
         }
     }
     /// The CSV columns of the quantity in D dimensions.
@@ -1357,6 +1369,9 @@ impl Quantity {
             Quantity::FrontRadius(_) => vec!["front_radius".into(), "front_radius_spread".into()],
             Quantity::ReactionForce(rf) => axes
                 .map(|k| format!("reaction_force.{}_{k}", rf.boundary))
+                .collect(),
+            Quantity::MeanDisplacement(md) => axes
+                .map(|k| format!("mean_displacement.{}_{k}", md.set))
                 .collect(),
             q => vec![q.name().into()],
         }

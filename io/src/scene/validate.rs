@@ -1498,6 +1498,37 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
                         format!("one of {}", names(&scene.boundaries)),
                     );
                 }
+                Quantity::MeanDisplacement(md) => {
+                    let known = match md.set.split_once('.') {
+                        Some(("boundaries", name)) => scene.boundaries.get(name).is_some(),
+                        Some(("loads", name)) => scene.loads.get(name).is_some(),
+                        _ => false,
+                    };
+                    if !any_solid {
+                        v.f.expected(
+                            &p,
+                            "mean_displacement needs a solid body",
+                            "a quantity this scene computes",
+                        );
+                    } else if !known {
+                        let mut sets: Vec<String> = scene
+                            .boundaries
+                            .iter()
+                            .map(|(k, _)| format!("\"boundaries.{k}\""))
+                            .chain(scene.loads.iter().map(|(k, _)| format!("\"loads.{k}\"")))
+                            .collect();
+                        sets.sort();
+                        v.f.expected(
+                            format!("{p}.mean_displacement.set"),
+                            format!("no particle set {:?}", md.set),
+                            if sets.is_empty() {
+                                "a boundaries.NAME or loads.NAME set (the scene has none)".into()
+                            } else {
+                                format!("one of {}", sets.join(", "))
+                            },
+                        );
+                    }
+                }
                 Quantity::FrontRadius(fr) => {
                     let q = format!("{p}.front_radius");
                     if scene.bodies.get(&fr.body).is_none() {
