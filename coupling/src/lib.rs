@@ -3,7 +3,11 @@
 //! Where peridynamics and SPH meet (Sec. 3 of Fan, Bergel & Li). `pd-core` and `sph-core` do
 //! not know each other; this crate composes them.
 //!
-//! So far: [`KernelInfluence`], the one generic adapter that turns any SPH [`Kernel`] into a
+//! [`interphase`] holds the interphase zone: the mixed neighbourhoods, the cross-species forces
+//! in the current configuration with the mixed correction tensors, their stress power for the
+//! energy budget, and the conversions of Eqs. (36)–(39).
+//!
+//! [`KernelInfluence`] is the one generic adapter that turns any SPH [`Kernel`] into a
 //! peridynamic [`InfluenceFunction`] by ω(r) = −W′(r)/r (Eq. 47) with the horizon equal to the
 //! kernel's support (Eq. 46). With it the PD shape tensor K equals the SPH correction matrix M
 //! (Eq. 48) and the PD force equals the SPH force for any stress field (Eq. 49); the workspace's
@@ -24,6 +28,11 @@
 //! assert!((o - 2.0 / (h * h) * w).abs() < 1e-12 * o);
 //! ```
 #![warn(missing_docs)]
+
+pub mod interphase;
+pub use interphase::{
+    CouplingError, InterphaseZone, Species, gas_as_solid, mixed_corrections, solid_as_gas,
+};
 
 use neighbors::{Dim, DimOps, Real};
 use pd_core::InfluenceFunction;

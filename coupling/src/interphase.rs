@@ -1,0 +1,279 @@
+//! The interphase zone (Sec. 3.1–3.2): where a peridynamic particle has SPH particles in its
+//! horizon and an SPH particle has peridynamic particles in its support.
+//!
+//! **Formulation** (docs/coupling.md gives the derivation). Within one species each solver keeps
+//! its own forces. A pair of particles of different species interacts in the current
+//! configuration through the corrected SPH form of Eq. (43), which with ω = −W′/r and the horizon
+//! equal to the support is the peridynamic force of Eq. (35) (Eq. 49):
+//!
+//! f_A ← Σ_{B of the other species} [σ_A M_A⁻¹ ∇_A W_AB(h_A) − σ_B M_B⁻¹ ∇_B W_BA(h_B)] V_B,
+//!
+//! a force per unit volume of A, with σ the Cauchy stress (tension positive): for a gas particle
+//! σ = −p I (Eq. 36), for a peridynamic particle σ = P Fᵀ / J from its material state (Eq. 39).
+//! The pair force V_A V_B […] is antisymmetric, so linear momentum is conserved exactly. Each
+//! particle takes the work of its own stress term into its internal (gas) or strain (solid)
+//! energy, w_A = σ_A : L_A with L_A = Σ_B (v_B − v_A) ⊗ M_A⁻¹ ∇_A W_AB V_B over the cross pairs
+//! ([`InterphaseZone::stress_power`]); with that split the kinetic and internal power of the
+//! cross pairs cancel exactly (a test shows it).
+//!
+//! The correction tensors M are those of the **mixed** neighbourhood (both species): a particle
+//! of the zone sees a full support, not a truncated one. That is what makes a uniform pressure
+//! carried across the interface exert no force ([`mixed_corrections`]; the patch test).
+//!
+//! The conversions between the two descriptions are [`gas_as_solid`] (Eqs. 36–37) and
+//! [`solid_as_gas`] (Eqs. 38–39).
+
+use nalgebra::{SMatrix, SVector};
+use neighbors::{
+    Dim, DimOps, NeighborError, NeighborList, NeighborSearch, Radius, Real, SearchMode,
+};
+use sph_core::{Kernel, SphError, correction_matrices};
+
+/// Which method a particle belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Species {
+    /// A peridynamic (solid) particle.
+    Solid,
+    /// An SPH (gas) particle.
+    Gas,
+}
+
+/// Why the interphase zone could not be built or evaluated.
+#[derive(Debug)]
+pub enum CouplingError {
+    /// A per-particle array is empty, of the wrong length, or holds a bad value.
+    Sph(SphError),
+    /// The neighbour search failed.
+    Neighbors(NeighborError),
+    /// Two arrays that describe the same particles differ in length.
+    Length {
+        /// The array.
+        what: &'static str,
+        /// Its length.
+        len: usize,
+        /// The particle count.
+        expected: usize,
+    },
+}
+
+impl std::fmt::Display for CouplingError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CouplingError::Sph(e) => write!(f, "{e}"),
+            CouplingError::Neighbors(e) => write!(f, "neighbour search: {e}"),
+            CouplingError::Length {
+                what,
+                len,
+                expected,
+            } => write!(
+                f,
+                "{what}: {len} entries; expected one per particle ({expected})"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for CouplingError {}
+
+impl From<SphError> for CouplingError {
+    fn from(e: SphError) -> Self {
+        CouplingError::Sph(e)
+    }
+}
+
+impl From<NeighborError> for CouplingError {
+    fn from(e: NeighborError) -> Self {
+        CouplingError::Neighbors(e)
+    }
+}
+
+fn check(what: &'static str, len: usize, expected: usize) -> Result<(), CouplingError> {
+    if len == expected {
+        Ok(())
+    } else {
+        Err(CouplingError::Length {
+            what,
+            len,
+            expected,
+        })
+    }
+}
+
+/// The mixed neighbourhoods of a set of particles of both species, and its cross-species part.
+#[derive(Clone, Debug)]
+pub struct InterphaseZone {
+    /// Every neighbour within either particle's support, both species (symmetric).
+    all: NeighborList,
+    /// The neighbours of the other species only.
+    cross: NeighborList,
+    /// Particles with at least one neighbour of the other species, ascending.
+    members: Vec<u32>,
+}
+
+impl InterphaseZone {
+    /// Finds the neighbours of every particle at the current positions `x`, within the larger
+    /// of the two supports κ h_A, κ h_B (the symmetric search, so every pair is seen from both
+    /// ends), and separates the pairs that cross species.
+    pub fn build<T: Real, const D: usize, K: Kernel<T, D>, S: NeighborSearch<T, D>>(
+        kernel: &K,
+        search: &mut S,
+        x: &[SVector<T, D>],
+        h: &[T],
+        species: &[Species],
+    ) -> Result<Self, CouplingError>
+    where
+        Dim<D>: DimOps<D>,
+    {
+        check("smoothing lengths", h.len(), x.len())?;
+        check("species", species.len(), x.len())?;
+        neighbors::check_positive("smoothing length", h).map_err(SphError::from)?;
+        let support: Vec<T> = h.iter().map(|&h| kernel.support_radius(h)).collect();
+        let all = search.find(x, Radius::PerParticle(&support), SearchMode::Symmetric)?;
+        let nested: Vec<Vec<u32>> = (0..x.len())
+            .map(|a| {
+                all.neighbors(a)
+                    .iter()
+                    .copied()
+                    .filter(|&b| species[b as usize] != species[a])
+                    .collect()
+            })
+            .collect();
+        let members = (0..x.len() as u32)
+            .filter(|&a| !nested[a as usize].is_empty())
+            .collect();
+        Ok(Self {
+            all,
+            cross: NeighborList::from_nested(&nested),
+            members,
+        })
+    }
+
+    /// Every neighbour, both species.
+    pub fn all(&self) -> &NeighborList {
+        &self.all
+    }
+
+    /// The neighbours of the other species.
+    pub fn cross(&self) -> &NeighborList {
+        &self.cross
+    }
+
+    /// The particles of the zone (with a neighbour of the other species).
+    pub fn members(&self) -> &[u32] {
+        &self.members
+    }
+
+    /// The cross-species force per unit volume of every particle (zero outside the zone), in
+    /// the corrected form above; `stress` is the Cauchy stress and `m_inv` the inverse mixed
+    /// correction of each particle.
+    pub fn forces<T: Real, const D: usize, K: Kernel<T, D>>(
+        &self,
+        kernel: &K,
+        x: &[SVector<T, D>],
+        volume: &[T],
+        h: &[T],
+        stress: &[SMatrix<T, D, D>],
+        m_inv: &[SMatrix<T, D, D>],
+    ) -> Result<Vec<SVector<T, D>>, CouplingError>
+    where
+        Dim<D>: DimOps<D>,
+    {
+        Ok(sph_core::stress_divergence(
+            kernel,
+            x,
+            volume,
+            h,
+            &self.cross,
+            stress,
+            m_inv,
+        )?)
+    }
+
+    /// The stress power per unit volume w_A = σ_A : L_A of each particle's own term over its
+    /// cross pairs, L_A = Σ_B (v_B − v_A) ⊗ M_A⁻¹ ∇_A W_AB V_B: the rate at which the cross
+    /// forces feed the particle's internal or strain energy. Σ_A V_A (f_A · v_A + w_A) = 0.
+    #[allow(clippy::too_many_arguments)]
+    pub fn stress_power<T: Real, const D: usize, K: Kernel<T, D>>(
+        &self,
+        kernel: &K,
+        x: &[SVector<T, D>],
+        v: &[SVector<T, D>],
+        volume: &[T],
+        h: &[T],
+        stress: &[SMatrix<T, D, D>],
+        m_inv: &[SMatrix<T, D, D>],
+    ) -> Result<Vec<T>, CouplingError>
+    where
+        Dim<D>: DimOps<D>,
+    {
+        let n = x.len();
+        check("velocities", v.len(), n)?;
+        check("volumes", volume.len(), n)?;
+        check("smoothing lengths", h.len(), n)?;
+        check("stresses", stress.len(), n)?;
+        check("inverse corrections", m_inv.len(), n)?;
+        check("neighbour list", self.cross.len(), n)?;
+        Ok((0..n)
+            .map(|a| {
+                let mut l = SMatrix::<T, D, D>::zeros();
+                for &b in self.cross.neighbors(a) {
+                    let b = b as usize;
+                    let g = m_inv[a] * kernel.grad_w(&(x[a] - x[b]), h[a]);
+                    l += (v[b] - v[a]) * (g * volume[b]).transpose();
+                }
+                stress[a].component_mul(&l).sum()
+            })
+            .collect())
+    }
+}
+
+/// The correction matrices M_A = Σ_B (x_B − x_A) ⊗ ∇_A W_AB V_B of the mixed neighbourhoods
+/// (both species; Eq. 44, equal to the peridynamic shape tensor of Eq. 48 in the current
+/// configuration).
+pub fn mixed_corrections<T: Real, const D: usize, K: Kernel<T, D>>(
+    kernel: &K,
+    zone: &InterphaseZone,
+    x: &[SVector<T, D>],
+    volume: &[T],
+    h: &[T],
+) -> Result<Vec<SMatrix<T, D, D>>, CouplingError>
+where
+    Dim<D>: DimOps<D>,
+{
+    Ok(correction_matrices(kernel, x, volume, h, &zone.all)?)
+}
+
+/// An SPH particle seen by a peridynamic one (Eqs. 36–37): the Cauchy stress σ = −p I and the
+/// first Piola–Kirchhoff stress P = J σ F⁻ᵀ for a deformation gradient F of the particle;
+/// `None` if F cannot be inverted.
+pub fn gas_as_solid<T: Real, const D: usize>(
+    pressure: T,
+    f: &SMatrix<T, D, D>,
+) -> Option<(SMatrix<T, D, D>, SMatrix<T, D, D>)>
+where
+    Dim<D>: DimOps<D>,
+{
+    let sigma = SMatrix::<T, D, D>::identity() * (-pressure);
+    let j = Dim::<D>::det(f);
+    let f_inv = Dim::<D>::inverse(f)?;
+    Some((sigma, sigma * f_inv.transpose() * j))
+}
+
+/// A peridynamic particle seen by an SPH one (Eqs. 38–39): density ρ = ρ₀ / J and pressure
+/// p = −tr σ / D with σ = P Fᵀ / J (compression positive; the printed Eq. 39 drops the sign and
+/// the 1/3, PAPER-NOTES); `None` if J ≤ 0.
+pub fn solid_as_gas<T: Real, const D: usize>(
+    reference_density: T,
+    f: &SMatrix<T, D, D>,
+    p: &SMatrix<T, D, D>,
+) -> Option<(T, T)>
+where
+    Dim<D>: DimOps<D>,
+{
+    let j = Dim::<D>::det(f);
+    if !(j > T::zero()) {
+        return None;
+    }
+    let sigma = p * f.transpose() / j;
+    Some((reference_density / j, -sigma.trace() / T::count(D)))
+}
