@@ -1,20 +1,19 @@
 //! The interphase zone (Sec. 3.1–3.2): where a peridynamic particle has SPH particles in its
 //! horizon and an SPH particle has peridynamic particles in its support.
 //!
-//! **Formulation** (docs/coupling.md gives the derivation). Within one species each solver keeps
-//! its own forces. A pair of particles of different species interacts in the current
-//! configuration through the corrected SPH form of Eq. (43), which with ω = −W′/r and the horizon
-//! equal to the support is the peridynamic force of Eq. (35) (Eq. 49):
+//! **Pair forces** (docs/coupling.md gives the derivation and our choices). Within one species
+//! each solver keeps its own forces. A pair of particles of different species interacts in the
+//! current configuration through the corrected SPH form of Eq. (43), which with ω = −W′/r and
+//! the horizon equal to the support is the peridynamic force of Eq. (35) (Eq. 49):
 //!
 //! f_A ← Σ_{B of the other species} [σ_A M_A⁻¹ ∇_A W_AB(h_A) − σ_B M_B⁻¹ ∇_B W_BA(h_B)] V_B,
 //!
 //! a force per unit volume of A, with σ the Cauchy stress (tension positive): for a gas particle
-//! σ = −p I (Eq. 36), for a peridynamic particle σ = P Fᵀ / J from its material state (Eq. 39).
-//! The pair force V_A V_B […] is antisymmetric, so linear momentum is conserved exactly. Each
-//! particle takes the work of its own stress term into its internal (gas) or strain (solid)
-//! energy, w_A = σ_A : L_A with L_A = Σ_B (v_B − v_A) ⊗ M_A⁻¹ ∇_A W_AB V_B over the cross pairs
-//! ([`InterphaseZone::stress_power`]); with that split the kinetic and internal power of the
-//! cross pairs cancel exactly (a test shows it).
+//! σ = −p I (Eq. 36), for a peridynamic particle σ = P Fᵀ / J (Eq. 39) — [`InterphaseZone::forces`],
+//! with [`InterphaseZone::stress_power`] the work each end's own term does, w_A = σ_A : L_A.
+//! The coupled solver uses the form with the gas's pressure at both ends,
+//! [`InterphaseZone::pressure_pairs`] (an inviscid gas carries no shear). Every form is
+//! antisymmetric pair by pair, so linear momentum is conserved exactly.
 //!
 //! The correction tensors M are those of the **mixed** neighbourhood (both species): a particle
 //! of the zone sees a full support, not a truncated one. That is what makes a uniform pressure
@@ -45,6 +44,8 @@ pub enum CouplingError {
     Sph(SphError),
     /// The neighbour search failed.
     Neighbors(NeighborError),
+    /// The peridynamic solver failed (a material update, a non-finite state).
+    Pd(pd_core::PdError),
     /// Two arrays that describe the same particles differ in length.
     Length {
         /// The array.
@@ -61,6 +62,7 @@ impl std::fmt::Display for CouplingError {
         match self {
             CouplingError::Sph(e) => write!(f, "{e}"),
             CouplingError::Neighbors(e) => write!(f, "neighbour search: {e}"),
+            CouplingError::Pd(e) => write!(f, "{e}"),
             CouplingError::Length {
                 what,
                 len,
@@ -78,6 +80,12 @@ impl std::error::Error for CouplingError {}
 impl From<SphError> for CouplingError {
     fn from(e: SphError) -> Self {
         CouplingError::Sph(e)
+    }
+}
+
+impl From<pd_core::PdError> for CouplingError {
+    fn from(e: pd_core::PdError) -> Self {
+        CouplingError::Pd(e)
     }
 }
 
@@ -148,6 +156,34 @@ impl InterphaseZone {
         })
     }
 
+    /// A zone without particles.
+    pub fn empty() -> Self {
+        Self {
+            all: NeighborList::new(),
+            cross: NeighborList::new(),
+            members: Vec::new(),
+        }
+    }
+
+    /// The zone of a subset, re-indexed to the whole set: particle k of the subset is
+    /// `index[k]` of `n` (the others get no neighbours).
+    pub fn lift(&self, index: &[u32], n: usize) -> Self {
+        let lift = |list: &NeighborList| {
+            let mut nested = vec![Vec::new(); n];
+            for (k, row) in list.iter() {
+                nested[index[k] as usize] = row.iter().map(|&b| index[b as usize]).collect();
+            }
+            NeighborList::from_nested(&nested)
+        };
+        let mut members: Vec<u32> = self.members.iter().map(|&k| index[k as usize]).collect();
+        members.sort_unstable();
+        Self {
+            all: lift(&self.all),
+            cross: lift(&self.cross),
+            members,
+        }
+    }
+
     /// Every neighbour, both species.
     pub fn all(&self) -> &NeighborList {
         &self.all
@@ -187,6 +223,158 @@ impl InterphaseZone {
             stress,
             m_inv,
         )?)
+    }
+
+    /// The cross-species pair forces (N) in the general form
+    /// F_A = Σ_B (V_B Q_A ∇_A W_AB(h_A) − V_A Q_B ∇_B W_BA(h_B)), with Q a per-particle tensor:
+    /// V σ M⁻¹ for a gas particle (then F_A / V_A is [`forces`](Self::forces)), V₀ P K⁻¹ for a
+    /// solid particle whose family takes in its gas neighbours (the energy-conjugate of its
+    /// deformation gradient). `volume` is the current volume. Σ_A F_A = 0 exactly.
+    pub fn pair_forces<T: Real, const D: usize, K: Kernel<T, D>>(
+        &self,
+        kernel: &K,
+        x: &[SVector<T, D>],
+        volume: &[T],
+        h: &[T],
+        q: &[SMatrix<T, D, D>],
+    ) -> Result<Vec<SVector<T, D>>, CouplingError>
+    where
+        Dim<D>: DimOps<D>,
+    {
+        let n = x.len();
+        check("volumes", volume.len(), n)?;
+        check("smoothing lengths", h.len(), n)?;
+        check("tensors", q.len(), n)?;
+        check("neighbour list", self.cross.len(), n)?;
+        Ok((0..n)
+            .map(|a| {
+                let mut f = SVector::<T, D>::zeros();
+                for &b in self.cross.neighbors(a) {
+                    let b = b as usize;
+                    let x_ab = x[a] - x[b];
+                    let g_a = kernel.grad_w(&x_ab, h[a]);
+                    let g_b = kernel.grad_w(&(-x_ab), h[b]);
+                    f += q[a] * (g_a * volume[b]) - q[b] * (g_b * volume[a]);
+                }
+                f
+            })
+            .collect())
+    }
+
+    /// Cross-species pressure pairs (N): a solid particle A and a gas particle B interact
+    /// through the gas's pressure p_B alone (an inviscid gas carries no shear),
+    /// F_A = −V_A V_B p_B (M_A⁻¹ ∇_A W_AB(h_A) − M_B⁻¹ ∇_B W_BA(h_B)) = −F_B, with M⁻¹ the
+    /// inverse mixed tensors. Returns the forces and, per gas particle, the power the pairs
+    /// feed into its internal energy, −Σ_A F_A · (v_A − v_B), so that the pairs conserve
+    /// kinetic + internal energy exactly. `pressure` is read for gas particles only.
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    pub fn pressure_pairs<T: Real, const D: usize, K: Kernel<T, D>>(
+        &self,
+        kernel: &K,
+        species: &[Species],
+        x: &[SVector<T, D>],
+        v: &[SVector<T, D>],
+        volume: &[T],
+        h: &[T],
+        pressure: &[T],
+        m_inv: &[SMatrix<T, D, D>],
+    ) -> Result<(Vec<SVector<T, D>>, Vec<T>), CouplingError>
+    where
+        Dim<D>: DimOps<D>,
+    {
+        let n = x.len();
+        check("species", species.len(), n)?;
+        check("velocities", v.len(), n)?;
+        check("volumes", volume.len(), n)?;
+        check("smoothing lengths", h.len(), n)?;
+        check("pressures", pressure.len(), n)?;
+        check("inverse tensors", m_inv.len(), n)?;
+        check("neighbour list", self.cross.len(), n)?;
+        let mut force = vec![SVector::<T, D>::zeros(); n];
+        let mut heat = vec![T::zero(); n];
+        // Each pair once, from its solid end; the gas end takes the reaction and the heat
+        // (a fixed order: deterministic).
+        for a in 0..n {
+            if species[a] != Species::Solid {
+                continue;
+            }
+            for &b in self.cross.neighbors(a) {
+                let b = b as usize;
+                let x_ab = x[a] - x[b];
+                let g_a = m_inv[a] * kernel.grad_w(&x_ab, h[a]);
+                let g_b = m_inv[b] * kernel.grad_w(&(-x_ab), h[b]);
+                let f = (g_a - g_b) * (-volume[a] * volume[b] * pressure[b]);
+                force[a] += f;
+                force[b] -= f;
+                heat[b] -= f.dot(&(v[a] - v[b]));
+            }
+        }
+        Ok((force, heat))
+    }
+
+    /// The power (W) each particle's own term of [`pair_forces`](Self::pair_forces) feeds into
+    /// its internal or strain energy, Σ_B V_B (Q_A ∇_A W_AB) · (v_B − v_A);
+    /// Σ_A (F_A · v_A + power_A) = 0 exactly.
+    pub fn pair_power<T: Real, const D: usize, K: Kernel<T, D>>(
+        &self,
+        kernel: &K,
+        x: &[SVector<T, D>],
+        v: &[SVector<T, D>],
+        volume: &[T],
+        h: &[T],
+        q: &[SMatrix<T, D, D>],
+    ) -> Result<Vec<T>, CouplingError>
+    where
+        Dim<D>: DimOps<D>,
+    {
+        let n = x.len();
+        check("velocities", v.len(), n)?;
+        check("volumes", volume.len(), n)?;
+        check("smoothing lengths", h.len(), n)?;
+        check("tensors", q.len(), n)?;
+        check("neighbour list", self.cross.len(), n)?;
+        Ok((0..n)
+            .map(|a| {
+                let mut w = T::zero();
+                for &b in self.cross.neighbors(a) {
+                    let b = b as usize;
+                    let g = kernel.grad_w(&(x[a] - x[b]), h[a]);
+                    w += (q[a] * g).dot(&(v[b] - v[a])) * volume[b];
+                }
+                w
+            })
+            .collect())
+    }
+
+    /// Per particle, the terms of its mixed tensor from its cross neighbours,
+    /// ΔM_A = Σ_B (x_B − x_A) ⊗ ∇_A W_AB V_B (added to a gas particle's M, and to a solid
+    /// particle's K).
+    pub fn cross_corrections<T: Real, const D: usize, K: Kernel<T, D>>(
+        &self,
+        kernel: &K,
+        x: &[SVector<T, D>],
+        volume: &[T],
+        h: &[T],
+    ) -> Result<Vec<SMatrix<T, D, D>>, CouplingError>
+    where
+        Dim<D>: DimOps<D>,
+    {
+        let n = x.len();
+        check("volumes", volume.len(), n)?;
+        check("smoothing lengths", h.len(), n)?;
+        check("neighbour list", self.cross.len(), n)?;
+        Ok((0..n)
+            .map(|a| {
+                let mut m = SMatrix::<T, D, D>::zeros();
+                for &b in self.cross.neighbors(a) {
+                    let b = b as usize;
+                    let x_ab = x[a] - x[b];
+                    let g = kernel.grad_w(&x_ab, h[a]) * volume[b];
+                    m -= x_ab * g.transpose();
+                }
+                m
+            })
+            .collect())
     }
 
     /// The stress power per unit volume w_A = σ_A : L_A of each particle's own term over its

@@ -30,9 +30,11 @@
 #![warn(missing_docs)]
 
 pub mod interphase;
+pub mod solver;
 pub use interphase::{
     CouplingError, InterphaseZone, Species, gas_as_solid, mixed_corrections, solid_as_gas,
 };
+pub use solver::{CoupledEnergies, CoupledSolver};
 
 use neighbors::{Dim, DimOps, Real};
 use pd_core::InfluenceFunction;

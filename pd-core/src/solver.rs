@@ -141,6 +141,9 @@ pub struct Energies {
     pub external_work: f64,
     /// Work of constraint reactions.
     pub constraint_work: f64,
+    /// Work of a coupled solver's forces ([`PdSolver::add_coupling_force`]; included in
+    /// `external_work`).
+    pub coupling_work: f64,
 }
 
 impl Energies {
@@ -217,6 +220,13 @@ where
     step_force_energy: Vec<(T, T)>,
     records: Vec<Neighbour<T, D>>,
     energies: Energies,
+    /// K⁻¹ of the force state for particles a coupled solver has set (ascending, usually
+    /// empty).
+    force_tensors: Vec<(u32, SMatrix<T, D, D>)>,
+    /// A coupled solver's force density at the current and the previous time (empty when
+    /// uncoupled).
+    coupling_force: Vec<SVector<T, D>>,
+    coupling_force_old: Vec<SVector<T, D>>,
 }
 
 impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> PdSolver<T, D, M>
@@ -307,6 +317,9 @@ where
             step_force_energy: vec![(T::zero(), T::zero()); n],
             records: Vec::new(),
             energies: Energies::default(),
+            force_tensors: Vec::new(),
+            coupling_force: Vec::new(),
+            coupling_force_old: Vec::new(),
         })
     }
 
@@ -380,6 +393,8 @@ where
         }
         self.loads.push(load);
         self.update_body_force();
+        // The next step's first half kick uses the accelerations: they must see the load.
+        self.accelerate();
         Ok(())
     }
 
@@ -597,12 +612,25 @@ where
 
     /// One explicit velocity-Verlet step of `dt` (the caller checks it against the stable step
     /// once with [`PdSolver::check_time_step`]).
+    ///
+    /// The step is the sequence [`step_begin`](Self::step_begin) (half kick, drift),
+    /// [`step_kinematics`](Self::step_kinematics) (deformation, material update, bond breaking,
+    /// loads at tⁿ⁺¹), [`step_forces`](Self::step_forces) (internal forces) and
+    /// [`step_end`](Self::step_end) (accelerations, half kick, energy budget). A coupled solver
+    /// calls the four itself and adds its forces between the last two
+    /// ([`add_body_force`](Self::add_body_force)).
     pub fn step(&mut self, dt: T) -> Result<(), PdError> {
+        self.step_begin(dt);
+        self.step_kinematics(dt)?;
+        self.step_forces();
+        self.step_end(dt);
+        Ok(())
+    }
+
+    /// Half kick to tⁿ⁺½ and drift of the displacements to tⁿ⁺¹ (walls applied).
+    pub fn step_begin(&mut self, dt: T) {
         let half = T::c(0.5) * dt;
         let t_half = self.time + 0.5 * dt.to_f64();
-        let t_new = self.time + dt.to_f64();
-
-        // 1. Half kick and drift.
         self.kick(half, t_half);
         let n = self.n;
         self.du[..n]
@@ -618,31 +646,100 @@ where
         }
         self.bonds.images.sync_vectors(&mut self.du, n);
         self.bonds.images.sync_vectors(&mut self.u, n);
+    }
 
-        // 2–3. Kinematics and material update.
+    /// The deformation and the material update of the drifted step, bond breaking, and the
+    /// loads at tⁿ⁺¹ (the clock moves to tⁿ⁺¹): [`step_deformation`](Self::step_deformation)
+    /// then [`step_material`](Self::step_material).
+    pub fn step_kinematics(&mut self, dt: T) -> Result<(), PdError> {
+        self.step_deformation();
+        self.step_material(dt)
+    }
+
+    /// The increment gradient ∇Δu = ΔN K⁻¹ of the drifted step (Eqs. 67–70), which a coupled
+    /// solver may then replace for particles whose family it extends
+    /// ([`set_increment_gradient`](Self::set_increment_gradient)).
+    pub fn step_deformation(&mut self) {
         gradient(&self.bonds, &self.shape, &self.du, &mut self.grad_du);
-        self.material_update()?;
+    }
 
-        // 4. Bond breaking.
+    /// The increment gradient of particle `a` in this step.
+    pub fn increment_gradient(&self, a: usize) -> SMatrix<T, D, D> {
+        self.grad_du[a]
+    }
+
+    /// Replaces the increment gradient of particle `a` for this step, between
+    /// [`step_deformation`](Self::step_deformation) and [`step_material`](Self::step_material).
+    pub fn set_increment_gradient(&mut self, a: usize, g: SMatrix<T, D, D>) {
+        self.grad_du[a] = g;
+    }
+
+    /// The material update with the step's increment gradients, bond breaking, and the loads
+    /// at tⁿ⁺¹ (the clock moves to tⁿ⁺¹).
+    pub fn step_material(&mut self, dt: T) -> Result<(), PdError> {
+        self.material_update()?;
         if self.options.damage.is_some() {
             self.break_bonds();
         }
-
-        // 5. Forces at tⁿ⁺¹.
         self.body_force_old.copy_from_slice(&self.body_force);
         self.reaction_old.copy_from_slice(&self.reaction);
-        self.time = t_new;
+        self.time += dt.to_f64();
         self.update_body_force();
+        Ok(())
+    }
+
+    /// The internal force density at tⁿ⁺¹ (P K⁻¹ with any tensors set by
+    /// [`set_force_tensors`](Self::set_force_tensors), then the bond sums).
+    pub fn step_forces(&mut self) {
         self.compute_pk();
         self.force_pass();
+    }
+
+    /// Accelerations, the closing half kick and the energy budget of the step.
+    pub fn step_end(&mut self, dt: T) {
         self.accelerate();
-
-        // 6. Half kick.
-        self.kick(half, t_new);
-
+        self.kick(T::c(0.5) * dt, self.time);
         self.steps += 1;
         self.account_energy(dt);
-        Ok(())
+    }
+
+    /// P K⁻¹ of every particle (the force state's tensor; images included), as of the last
+    /// [`step_forces`](Self::step_forces).
+    pub fn pk(&self) -> &[SMatrix<T, D, D>] {
+        &self.pk
+    }
+
+    /// Recomputes the accelerations from the current internal and external forces (after
+    /// [`add_body_force`](Self::add_body_force) outside a step, e.g. a coupled solver's first
+    /// forces).
+    pub fn apply_forces(&mut self) {
+        self.accelerate();
+    }
+
+    /// Adds a coupled solver's force density `f` (per unit reference volume) on particle `a`
+    /// for the current step, like [`add_body_force`](Self::add_body_force), its work counted
+    /// also as [`Energies::coupling_work`].
+    pub fn add_coupling_force(&mut self, a: usize, f: SVector<T, D>) {
+        if self.coupling_force.is_empty() {
+            self.coupling_force = vec![SVector::zeros(); self.n];
+            self.coupling_force_old = vec![SVector::zeros(); self.n];
+        }
+        self.coupling_force[a] += f;
+        self.body_force[a] += f;
+    }
+
+    /// Adds `f` to the external force density (per unit reference volume) of particle `a` for
+    /// the current step, between [`step_kinematics`](Self::step_kinematics) and
+    /// [`step_end`](Self::step_end); its work is counted as external work.
+    pub fn add_body_force(&mut self, a: usize, f: SVector<T, D>) {
+        self.body_force[a] += f;
+    }
+
+    /// Replaces K⁻¹ in the force state T = ω P K⁻¹ ξ of the listed particles (a coupled
+    /// solver's mixed tensors; the deformation gradient keeps the body's own K) from the next
+    /// [`step_forces`](Self::step_forces) on; an empty list restores the body's tensors.
+    pub fn set_force_tensors(&mut self, tensors: Vec<(u32, SMatrix<T, D, D>)>) {
+        self.force_tensors = tensors;
     }
 
     /// v ← v + h a, then the constraints at time t.
@@ -811,6 +908,17 @@ where
                 };
                 *rho = density[a] / j;
             });
+        for &(a, k_inv) in &self.force_tensors {
+            let a = a as usize;
+            if !shape.supported[a] {
+                continue;
+            }
+            let f = SMatrix::<T, D, D>::identity() + self.grad_u[a];
+            let sigma = model.stress(&self.states[a]);
+            if let Some(f_inv) = Dim::<D>::inverse(&f) {
+                self.pk[a] = sigma * f_inv.transpose() * Dim::<D>::det(&f) * k_inv;
+            }
+        }
         self.bonds.images.sync_tensors(&mut self.pk, n);
         self.bonds.images.sync_scalars(&mut self.rho, n);
     }
@@ -886,6 +994,12 @@ where
         for b in &mut self.body_force {
             *b = SVector::zeros();
         }
+        if !self.coupling_force.is_empty() {
+            std::mem::swap(&mut self.coupling_force, &mut self.coupling_force_old);
+            for c in &mut self.coupling_force {
+                *c = SVector::zeros();
+            }
+        }
         for load in &self.loads {
             match load {
                 Load::Traction {
@@ -915,6 +1029,7 @@ where
         let mut e = self.energies;
         let (mut ext, mut con, mut work, mut plastic, mut visc, mut stab, mut damp) =
             (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let mut coupled = 0.0;
         let c = self.options.damping.map(|c| c.to_f64()).unwrap_or(0.0);
         for a in 0..vol.len() {
             let va = vol[a].to_f64();
@@ -925,6 +1040,11 @@ where
                     .dot(&du)
                     .to_f64();
             con += va * 0.5 * (self.reaction_old[a] + self.reaction[a]).dot(&du).to_f64();
+            if let (Some(c), Some(c_old)) =
+                (self.coupling_force.get(a), self.coupling_force_old.get(a))
+            {
+                coupled += va * 0.5 * (c_old + c).dot(&du).to_f64();
+            }
             work += va * self.step_work[a].0.to_f64();
             plastic += va * self.step_work[a].1.to_f64();
             visc += va * self.step_force_energy[a].0.to_f64();
@@ -937,6 +1057,7 @@ where
         }
         e.external_work += ext;
         e.constraint_work += con;
+        e.coupling_work += coupled;
         e.internal_work += work;
         e.plastic_dissipation += plastic;
         e.viscous_dissipation += visc * dt.to_f64();

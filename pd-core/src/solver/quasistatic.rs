@@ -411,6 +411,15 @@ where
                 } else {
                     bicg(&mut x)
                 };
+                // CG can also break down without noticing (a vanishing pᵀ A p past a limit
+                // load gives a non-finite iterate): the same fallback.
+                let (iters, unconverged) = if symmetric && x.col(0).iter().any(|v| !v.is_finite()) {
+                    report.indefinite_fallbacks += 1;
+                    x.fill(0.0);
+                    bicg(&mut x)
+                } else {
+                    (iters, unconverged)
+                };
                 if unconverged {
                     report.linear_unconverged += 1;
                 }

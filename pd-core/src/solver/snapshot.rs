@@ -17,7 +17,7 @@ impl Snapshot for Energies {
         }
     }
     fn load(input: &mut &[u8]) -> Result<Self, SnapshotError> {
-        let mut v = [0.0; 9];
+        let mut v = [0.0; 10];
         for x in &mut v {
             *x = f64::load(input)?;
         }
@@ -31,12 +31,13 @@ impl Snapshot for Energies {
             damping_dissipation: v[6],
             external_work: v[7],
             constraint_work: v[8],
+            coupling_work: v[9],
         })
     }
 }
 
 impl Energies {
-    fn fields(&self) -> [f64; 9] {
+    fn fields(&self) -> [f64; 10] {
         [
             self.kinetic,
             self.internal_work,
@@ -47,6 +48,7 @@ impl Energies {
             self.damping_dissipation,
             self.external_work,
             self.constraint_work,
+            self.coupling_work,
         ]
     }
 }

@@ -563,6 +563,9 @@ pub struct GasSolver<T: Real, const D: usize, K, E> {
     m_inv: Vec<SMatrix<T, D, D>>,
     q: Vec<SMatrix<T, D, D>>,
     fallback: Vec<bool>,
+    /// Terms of M from particles outside the gas (a coupled solver's), per particle; empty
+    /// when there are none.
+    extra_m: Vec<SMatrix<T, D, D>>,
     search: CellList<T, D>,
     list: NeighborList,
     pairs: Pairs,
@@ -668,6 +671,7 @@ where
             m_inv: vec![SMatrix::identity(); n],
             q: Vec::new(),
             fallback: vec![false; n],
+            extra_m: Vec::new(),
             search: CellList::new(),
             list: NeighborList::new(),
             pairs: Pairs::default(),
@@ -903,8 +907,22 @@ where
         Ok(n)
     }
 
-    /// One kick–drift–kick step of length `dt`.
+    /// One kick–drift–kick step of length `dt`: [`step_begin`](Self::step_begin) (kick to the
+    /// half step, drift, predicted density and energy), [`step_evaluate`](Self::step_evaluate)
+    /// (p, c and the rates at tⁿ⁺¹) and [`step_end`](Self::step_end) (the closing kick). A
+    /// coupled solver calls the three itself, setting [`set_extra_corrections`]
+    /// (Self::set_extra_corrections) before the evaluation and adding its rates
+    /// ([`add_rates`](Self::add_rates)) after it.
     pub fn step_with(&mut self, dt: f64) -> Result<f64, SphError> {
+        self.step_begin(dt)?;
+        self.step_evaluate()?;
+        self.step_end();
+        Ok(dt)
+    }
+
+    /// Kick to the half step, drift to tⁿ⁺¹ and the predicted density and energy there (the
+    /// clock moves to tⁿ⁺¹).
+    pub fn step_begin(&mut self, dt: f64) -> Result<(), SphError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(SphError::InvalidParameter {
                 name: "dt",
@@ -953,7 +971,18 @@ where
         self.time += dt;
         self.step += 1;
         self.dt = dt;
-        self.evaluate()?;
+        Ok(())
+    }
+
+    /// p, c and the rates at the drifted state.
+    pub fn step_evaluate(&mut self) -> Result<(), SphError> {
+        self.evaluate()
+    }
+
+    /// The closing kick of the step begun by [`step_begin`](Self::step_begin).
+    pub fn step_end(&mut self) {
+        let half = T::c(0.5 * self.dt);
+        let summation = self.cfg.density == DensityForm::Summation;
         let st = &mut self.state;
         (
             st.v.par_iter_mut(),
@@ -973,7 +1002,27 @@ where
                 }
                 *e = advance(*eh, r.de, half);
             });
-        Ok(dt)
+    }
+
+    /// Terms of the correction matrices M_A from particles the gas solver does not hold (a
+    /// coupled solver's solid neighbours, Σ (x_B − x_A) ⊗ ∇_A W_AB V_B), one per particle,
+    /// added before M is inverted in every evaluation until replaced; an empty vector removes
+    /// them.
+    pub fn set_extra_corrections(&mut self, m: Vec<SMatrix<T, D, D>>) -> Result<(), SphError> {
+        if !m.is_empty() {
+            neighbors::check_len("extra corrections", self.state.len(), m.len())?;
+        }
+        self.extra_m = m;
+        Ok(())
+    }
+
+    /// Adds rates of particle `i` (acceleration, density rate, specific energy rate) after an
+    /// evaluation: a coupled solver's terms from particles the gas solver does not hold.
+    pub fn add_rates(&mut self, i: usize, acc: SVector<T, D>, drho: T, de: T) {
+        let r = &mut self.rates[i];
+        r.acc += acc;
+        r.drho += drho;
+        r.de += de;
     }
 
     /// Whether the neighbour list must be rebuilt before the next evaluation.
@@ -1251,6 +1300,7 @@ where
         } else {
             T::MAX
         };
+        let extra = &self.extra_m;
         let (real_q, ghost_q) = self.q.split_at_mut(n);
         (
             self.m_inv.par_iter_mut(),
@@ -1275,6 +1325,9 @@ where
                     let f = kernel.dw_dr_over_r_fast(r, T::one() / r, na.inv_h) * b.vol;
                     let y = x_ab * f;
                     m -= y * x_ab.transpose();
+                }
+                if let Some(e) = extra.get(a) {
+                    m += e;
                 }
                 let inv = match Dim::<D>::inverse(&m) {
                     Some(inv) if rcond(&m) >= rcond_min && inv.norm() <= inv_max => Some(inv),
