@@ -28,6 +28,19 @@ use neighbors::{
 };
 use sph_core::{Kernel, SphError, correction_matrices};
 
+/// What a pair term needs of a particle besides its position and velocity.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairState<T> {
+    /// Pressure (Pa; read for gas particles).
+    pub pressure: T,
+    /// Current density (kg/m³; ρ₀/J for a solid particle).
+    pub density: T,
+    /// Sound speed (m/s; the P-wave speed for a solid particle).
+    pub sound_speed: T,
+    /// Mass (kg).
+    pub mass: T,
+}
+
 /// Which method a particle belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Species {
@@ -264,9 +277,14 @@ impl InterphaseZone {
     /// Cross-species pressure pairs (N): a solid particle A and a gas particle B interact
     /// through the gas's pressure p_B alone (an inviscid gas carries no shear),
     /// F_A = −V_A V_B p_B (M_A⁻¹ ∇_A W_AB(h_A) − M_B⁻¹ ∇_B W_BA(h_B)) = −F_B, with M⁻¹ the
-    /// inverse mixed tensors. Returns the forces and, per gas particle, the power the pairs
-    /// feed into its internal energy, −Σ_A F_A · (v_A − v_B), so that the pairs conserve
-    /// kinetic + internal energy exactly. `pressure` is read for gas particles only.
+    /// inverse mixed tensors, plus, with `viscosity`, Monaghan's term across species
+    /// (Eqs. 11–17 and the gas's own form): for an approaching pair
+    /// F_A −= m_A m_B Π_AB ∇̄W, Π = (−α c̄ μ + β μ²)/ρ̄, μ = h̄ v_AB·x_AB/(r² + ε² h̄²),
+    /// ∇̄W = ½ (∇_A W_AB(h_A) − ∇_B W_BA(h_B)). Returns the forces and, per gas particle, the
+    /// power the pairs feed into its internal energy, −Σ_A F_A · (v_A − v_B) (the viscous part
+    /// is never negative), so that the pairs conserve kinetic + internal energy exactly.
+    /// `state` holds per particle (pressure, density, sound speed, mass); the pressure is read
+    /// for gas particles only.
     #[allow(clippy::too_many_arguments, clippy::type_complexity)]
     pub fn pressure_pairs<T: Real, const D: usize, K: Kernel<T, D>>(
         &self,
@@ -276,8 +294,9 @@ impl InterphaseZone {
         v: &[SVector<T, D>],
         volume: &[T],
         h: &[T],
-        pressure: &[T],
+        state: &[PairState<T>],
         m_inv: &[SMatrix<T, D, D>],
+        viscosity: Option<(T, T, T)>,
     ) -> Result<(Vec<SVector<T, D>>, Vec<T>), CouplingError>
     where
         Dim<D>: DimOps<D>,
@@ -287,11 +306,12 @@ impl InterphaseZone {
         check("velocities", v.len(), n)?;
         check("volumes", volume.len(), n)?;
         check("smoothing lengths", h.len(), n)?;
-        check("pressures", pressure.len(), n)?;
+        check("pair states", state.len(), n)?;
         check("inverse tensors", m_inv.len(), n)?;
         check("neighbour list", self.cross.len(), n)?;
         let mut force = vec![SVector::<T, D>::zeros(); n];
         let mut heat = vec![T::zero(); n];
+        let half = T::c(0.5);
         // Each pair once, from its solid end; the gas end takes the reaction and the heat
         // (a fixed order: deterministic).
         for a in 0..n {
@@ -301,12 +321,25 @@ impl InterphaseZone {
             for &b in self.cross.neighbors(a) {
                 let b = b as usize;
                 let x_ab = x[a] - x[b];
-                let g_a = m_inv[a] * kernel.grad_w(&x_ab, h[a]);
-                let g_b = m_inv[b] * kernel.grad_w(&(-x_ab), h[b]);
-                let f = (g_a - g_b) * (-volume[a] * volume[b] * pressure[b]);
+                let w_a = kernel.grad_w(&x_ab, h[a]);
+                let w_b = kernel.grad_w(&(-x_ab), h[b]);
+                let mut f = (m_inv[a] * w_a - m_inv[b] * w_b)
+                    * (-volume[a] * volume[b] * state[b].pressure);
+                let v_ab = v[a] - v[b];
+                if let Some((alpha, beta, eps)) = viscosity {
+                    let vx = v_ab.dot(&x_ab);
+                    if vx < T::zero() {
+                        let hbar = half * (h[a] + h[b]);
+                        let mu = hbar * vx / (x_ab.norm_squared() + eps * eps * hbar * hbar);
+                        let cbar = half * (state[a].sound_speed + state[b].sound_speed);
+                        let rhobar = half * (state[a].density + state[b].density);
+                        let pi = (-alpha * cbar * mu + beta * mu * mu) / rhobar;
+                        f -= (w_a - w_b) * (half * state[a].mass * state[b].mass * pi);
+                    }
+                }
                 force[a] += f;
                 force[b] -= f;
-                heat[b] -= f.dot(&(v[a] - v[b]));
+                heat[b] -= f.dot(&v_ab);
             }
         }
         Ok((force, heat))

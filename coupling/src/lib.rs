@@ -32,7 +32,8 @@
 pub mod interphase;
 pub mod solver;
 pub use interphase::{
-    CouplingError, InterphaseZone, Species, gas_as_solid, mixed_corrections, solid_as_gas,
+    CouplingError, InterphaseZone, PairState, Species, gas_as_solid, mixed_corrections,
+    solid_as_gas,
 };
 pub use solver::{CoupledEnergies, CoupledSolver};
 

@@ -13,8 +13,9 @@
 //! 4. the gas's correction matrices take the solid neighbours' terms ΔM;
 //! 5. both evaluate their own forces, then the cross pairs add theirs
 //!    ([`InterphaseZone::pressure_pairs`]: a solid and a gas particle interact through the
-//!    gas's pressure, with the mixed tensors at both ends), and to the gas the cross part of
-//!    its continuity equation and the pairs' work as heat;
+//!    gas's pressure, with the mixed tensors at both ends, and the gas's artificial viscosity
+//!    across species), and to the gas the cross part of its continuity equation and the pairs'
+//!    work as heat;
 //! 6. both kick to tⁿ⁺¹.
 //!
 //! Linear momentum is conserved exactly (the pair forces are antisymmetric and each solver
@@ -28,7 +29,7 @@
 //! ω = −W′/r) with horizon δ = κ h for the equivalences of Sec. 3.3 to hold; the gas must use
 //! continuity density.
 
-use crate::interphase::{CouplingError, InterphaseZone, Species};
+use crate::interphase::{CouplingError, InterphaseZone, PairState, Species};
 use constitutive::ConstitutiveModel;
 use nalgebra::{SMatrix, SVector};
 use neighbors::{CellList, Dim, DimOps, Real};
@@ -306,19 +307,36 @@ where
         let n = x.len();
         let zero = SMatrix::<T, D, D>::zeros();
         let (mut m_inv, mut q_div) = (vec![zero; n], vec![zero; n]);
-        let mut pressure = vec![T::zero(); n];
+        let mut state = vec![PairState::default(); n];
         for &(a, k) in &self.solid_force_tensors {
             m_inv[a as usize] = k;
         }
         let g_inv = self.gas.correction_inverses();
         let p = self.gas.pressure();
+        let c = self.gas.sound_speed();
+        let body = self.pd.body();
+        let m_solid = self.pd.model().elasticity().p_wave_modulus();
         for &a in self.zone.members() {
             let a = a as usize;
             if a >= n_pd {
                 let i = a - n_pd;
                 m_inv[a] = g_inv[i];
                 q_div[a] = g_inv[i];
-                pressure[a] = p[i];
+                let g = self.gas.particles();
+                state[a] = PairState {
+                    pressure: p[i],
+                    density: g.rho[i],
+                    sound_speed: c[i],
+                    mass: g.m[i],
+                };
+            } else {
+                let rho = body.density[a] * body.volume[a] / vol[a];
+                state[a] = PairState {
+                    pressure: T::zero(),
+                    density: rho,
+                    sound_speed: (m_solid / rho).sqrt(),
+                    mass: body.density[a] * body.volume[a],
+                };
             }
         }
         // Both species' velocities predicted at tⁿ⁺¹, as the gas's own rates see them: the
@@ -331,6 +349,11 @@ where
             .map(|(v, a)| v + a * half)
             .collect();
         v.extend_from_slice(&self.gas.particles().v);
+        let viscosity = self
+            .gas
+            .config()
+            .viscosity
+            .map(|v| (T::c(v.alpha), T::c(v.beta), T::c(v.epsilon)));
         let (f, heat) = self.zone.pressure_pairs(
             &self.kernel,
             &self.species,
@@ -338,8 +361,9 @@ where
             &v,
             vol,
             h,
-            &pressure,
+            &state,
             &m_inv,
+            viscosity,
         )?;
         let div = self.zone.pair_power(&self.kernel, x, &v, vol, h, &q_div)?;
         let members: Vec<u32> = self.zone.members().to_vec();

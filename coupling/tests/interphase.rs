@@ -10,7 +10,7 @@
 use coupling::{
     InterphaseZone, KernelInfluence, Species, gas_as_solid, mixed_corrections, solid_as_gas,
 };
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{SMatrix, SVector, Vector2};
 use neighbors::{CellList, Dim, DimOps, NeighborList, Real};
 use sph_core::{CubicSpline, Kernel, WendlandC2, correction_matrices, stress_divergence};
 
@@ -286,4 +286,50 @@ fn conversions_follow_eqs_36_to_39() {
     let flat = SMatrix::<f64, 3, 3>::from_diagonal(&SVector::<f64, 3>::new(1.0, 1.0, 0.0));
     assert!(gas_as_solid(1.0, &flat).is_none());
     assert!(solid_as_gas(1.0, &flat, &p).is_none());
+}
+
+#[test]
+fn viscosity_across_species_dissipates_on_approach_only() {
+    use coupling::PairState;
+    let kernel = WendlandC2;
+    let x = vec![Vector2::new(0.0, 0.0), Vector2::new(0.12, 0.03)];
+    let h = vec![0.1, 0.1];
+    let species = vec![Species::Solid, Species::Gas];
+    let zone = InterphaseZone::build(&kernel, &mut CellList::new(), &x, &h, &species).unwrap();
+    assert_eq!(zone.members(), &[0, 1]);
+    let vol = vec![0.01, 0.01];
+    let state = vec![
+        PairState {
+            pressure: 0.0,
+            density: 1800.0,
+            sound_speed: 250.0,
+            mass: 18.0,
+        },
+        PairState {
+            pressure: 1e5,
+            density: 10.0,
+            sound_speed: 100.0,
+            mass: 0.1,
+        },
+    ];
+    let m_inv = vec![SMatrix::<f64, 2, 2>::identity(); 2];
+    let visc = Some((1.0, 1.0, 0.1));
+    let run = |v: &[Vector2<f64>], visc| {
+        zone.pressure_pairs(&kernel, &species, &x, v, &vol, &h, &state, &m_inv, visc)
+            .unwrap()
+    };
+    // Approaching (the gas particle moves towards the solid one): viscosity adds a repulsion
+    // and heat ≥ 0 beyond the pressure pair's.
+    let closing = vec![Vector2::zeros(), Vector2::new(-5.0, 0.0)];
+    let (f0, q0) = run(&closing, None);
+    let (f1, q1) = run(&closing, visc);
+    assert_eq!(f1[0] + f1[1], Vector2::zeros());
+    assert!(q1[1] > q0[1], "viscous heat {} vs {}", q1[1], q0[1]);
+    assert!(
+        (f1[1] - f0[1]).dot(&(x[1] - x[0])) > 0.0,
+        "viscosity pushes the gas away"
+    );
+    // Separating: no viscous term at all.
+    let opening = vec![Vector2::zeros(), Vector2::new(5.0, 0.0)];
+    assert_eq!(run(&opening, None), run(&opening, visc));
 }

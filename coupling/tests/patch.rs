@@ -220,8 +220,9 @@ fn an_overpressured_cavity_conserves_momentum_and_energy() {
             r.kinetic,
             r.energy.0 / r.kinetic
         );
+        // The overpressure p moves the solid at about p/(ρc) (measured: twice that).
         assert!(
-            r.v_max > 1e-3 * r.v_scale.1,
+            r.v_max > 0.5 * r.v_scale.0,
             "the cavity did not move: {:e}",
             r.v_max
         );
