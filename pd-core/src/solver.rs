@@ -144,15 +144,18 @@ pub struct Energies {
     /// Work of a coupled solver's forces ([`PdSolver::add_coupling_force`]; included in
     /// `external_work`).
     pub coupling_work: f64,
+    /// Potential of the short-range contact forces ([`Contact`]).
+    pub contact: f64,
 }
 
 impl Energies {
-    /// kinetic + internal + stabilisation + viscous + wall − external − constraint: constant
-    /// in time for the exact dynamics.
+    /// kinetic + internal + stabilisation + contact + viscous + wall − external − constraint:
+    /// constant in time for the exact dynamics.
     pub fn balance(&self) -> f64 {
         self.kinetic
             + self.internal_work
             + self.stabilization
+            + self.contact
             + self.viscous_dissipation
             + self.wall_dissipation
             + self.damping_dissipation
@@ -227,6 +230,8 @@ where
     /// uncoupled).
     coupling_force: Vec<SVector<T, D>>,
     coupling_force_old: Vec<SVector<T, D>>,
+    /// Short-range contact, if switched on.
+    contact: contact::ContactState<T, D>,
 }
 
 impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> PdSolver<T, D, M>
@@ -320,6 +325,7 @@ where
             force_tensors: Vec::new(),
             coupling_force: Vec::new(),
             coupling_force_old: Vec::new(),
+            contact: Default::default(),
         })
     }
 
@@ -693,6 +699,7 @@ where
     pub fn step_forces(&mut self) {
         self.compute_pk();
         self.force_pass();
+        self.contact_forces();
     }
 
     /// Accelerations, the closing half kick and the energy budget of the step.
@@ -926,8 +933,7 @@ where
     /// Recomputes P K⁻¹ and the forces of the current configuration (after a change of state
     /// that did not go through a step).
     pub fn refresh_forces(&mut self) {
-        self.compute_pk();
-        self.force_pass();
+        self.step_forces();
         self.accelerate();
     }
 
@@ -1063,6 +1069,7 @@ where
         e.viscous_dissipation += visc * dt.to_f64();
         e.damping_dissipation += damp * dt.to_f64();
         e.stabilization = stab;
+        e.contact = self.contact.energy;
         e.kinetic = self.kinetic_energy();
         self.energies = e;
     }
@@ -1298,9 +1305,11 @@ impl<T: Real, const D: usize> ForceContext<'_, T, D> {
 }
 
 mod adr;
+mod contact;
 mod quasistatic;
 mod snapshot;
 pub use adr::{Adr, AdrProgress, AdrReport};
+pub use contact::Contact;
 
 /// The outcome of [`PdSolver::check_time_step`]: the stable step the request was held
 /// against and how it was found.

@@ -336,3 +336,73 @@ fn isolated_fragments_move_ballistically() {
         }
     }
 }
+
+/// Short-range contact: two unbonded blocks (a gap wider than the horizon) driven into each
+/// other at 2 × 5 m/s. Without contact a correspondence body has no force between unbonded
+/// particles and the blocks pass through each other; with it the closest pair stays apart,
+/// momentum stays at round-off and the energy balance (contact potential included) moves only
+/// by the integrator's error.
+#[test]
+fn contact_keeps_unbonded_blocks_apart() {
+    use pd_core::Contact;
+    let dx = 0.01;
+    let run = |contact: bool| {
+        let mut pts = Vec::new();
+        for (x0, _) in [(0.0, 5.0), (12.0 * dx, -5.0)] {
+            for i in 0..8 {
+                for j in 0..8 {
+                    pts.push(SVector::<f64, 2>::new(
+                        x0 + (i as f64 + 0.5) * dx,
+                        (j as f64 + 0.5) * dx,
+                    ));
+                }
+            }
+        }
+        let n = pts.len();
+        let body = Body::new(pts, vec![dx * dx; n], vec![1800.0; n], vec![3.015 * dx; n]).unwrap();
+        let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+        let model = LinearElastic::new(1e8, 0.25).unwrap();
+        let mut s = PdSolver::new(body, bonds, model, Options::bare(2)).unwrap();
+        s.set_velocity(|a, _| SVector::<f64, 2>::new(if a < 64 { 5.0 } else { -5.0 }, 0.0));
+        if contact {
+            s.set_contact(Some(Contact {
+                radius: 0.9 * dx,
+                stiffness_factor: 1.0,
+            }));
+        }
+        let dt = 0.5 * s.stable_time_step();
+        let e0 = s.energies().balance();
+        let ke0 = s.energies().kinetic;
+        let steps = (0.02 / dt) as usize;
+        let (mut closest, mut drift, mut p_max) = (f64::INFINITY, 0.0f64, 0.0f64);
+        for _ in 0..steps {
+            s.step(dt).unwrap();
+            // The closest pair of particles from different blocks.
+            let x = s.positions();
+            for a in 0..64 {
+                for b in 64..n {
+                    closest = closest.min((x[a] - x[b]).norm());
+                }
+            }
+            drift = drift.max((s.energies().balance() - e0).abs());
+            p_max = p_max.max(s.momentum().norm());
+        }
+        (closest, drift / ke0, p_max, s.contact_searches())
+    };
+    let (apart_off, _, _, _) = run(false);
+    let (apart_on, drift, p_max, searches) = run(true);
+    println!(
+        "contact: closest pair {:.3e} m without, {:.3e} m with contact (r_c = {:.1e} m); energy \
+         drift {drift:.2e} of the initial kinetic energy, |Σ m v| ≤ {p_max:.1e}, {searches} searches",
+        apart_off,
+        apart_on,
+        0.9 * dx
+    );
+    assert!(apart_off < 0.1 * 0.9 * dx, "without contact: {apart_off:e}");
+    assert!(apart_on > 0.3 * 0.9 * dx, "with contact: {apart_on:e}");
+    // Measured 2.7e-3 at half the stable step: the integrator's error over the stiff contact
+    // springs (the bound leaves a factor of 4).
+    assert!(drift < 1e-2, "energy drift {drift:e}");
+    // Total mass 0.23 kg at 5 m/s: momenta of ~1 kg m/s cancel to round-off.
+    assert!(p_max < 1e-12, "momentum {p_max:e}");
+}

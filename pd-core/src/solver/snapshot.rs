@@ -17,7 +17,7 @@ impl Snapshot for Energies {
         }
     }
     fn load(input: &mut &[u8]) -> Result<Self, SnapshotError> {
-        let mut v = [0.0; 10];
+        let mut v = [0.0; 11];
         for x in &mut v {
             *x = f64::load(input)?;
         }
@@ -32,12 +32,13 @@ impl Snapshot for Energies {
             external_work: v[7],
             constraint_work: v[8],
             coupling_work: v[9],
+            contact: v[10],
         })
     }
 }
 
 impl Energies {
-    fn fields(&self) -> [f64; 10] {
+    fn fields(&self) -> [f64; 11] {
         [
             self.kinetic,
             self.internal_work,
@@ -49,6 +50,7 @@ impl Energies {
             self.external_work,
             self.constraint_work,
             self.coupling_work,
+            self.contact,
         ]
     }
 }
