@@ -413,6 +413,7 @@ impl InterphaseZone {
     /// The stress power per unit volume w_A = σ_A : L_A of each particle's own term over its
     /// cross pairs, L_A = Σ_B (v_B − v_A) ⊗ M_A⁻¹ ∇_A W_AB V_B: the rate at which the cross
     /// forces feed the particle's internal or strain energy. Σ_A V_A (f_A · v_A + w_A) = 0.
+    /// (It is [`pair_power`](Self::pair_power) with Q = σ M⁻¹.)
     #[allow(clippy::too_many_arguments)]
     pub fn stress_power<T: Real, const D: usize, K: Kernel<T, D>>(
         &self,
@@ -427,24 +428,10 @@ impl InterphaseZone {
     where
         Dim<D>: DimOps<D>,
     {
-        let n = x.len();
-        check("velocities", v.len(), n)?;
-        check("volumes", volume.len(), n)?;
-        check("smoothing lengths", h.len(), n)?;
-        check("stresses", stress.len(), n)?;
-        check("inverse corrections", m_inv.len(), n)?;
-        check("neighbour list", self.cross.len(), n)?;
-        Ok((0..n)
-            .map(|a| {
-                let mut l = SMatrix::<T, D, D>::zeros();
-                for &b in self.cross.neighbors(a) {
-                    let b = b as usize;
-                    let g = m_inv[a] * kernel.grad_w(&(x[a] - x[b]), h[a]);
-                    l += (v[b] - v[a]) * (g * volume[b]).transpose();
-                }
-                stress[a].component_mul(&l).sum()
-            })
-            .collect())
+        check("stresses", stress.len(), x.len())?;
+        check("inverse corrections", m_inv.len(), x.len())?;
+        let q: Vec<SMatrix<T, D, D>> = stress.iter().zip(m_inv).map(|(s, m)| s * m).collect();
+        self.pair_power(kernel, x, v, volume, h, &q)
     }
 }
 

@@ -21,9 +21,7 @@ use pdsph_apps::driver::RunError;
 use pdsph_apps::driver::cases::{CaseRun, SceneRuns, max_relative_drift, run_cases, series_column};
 use pdsph_apps::gas_ball::front;
 use pdsph_io::csv::SeriesWriter;
-use pdsph_io::provenance::Provenance;
 use pdsph_io::scene::Case;
-use pdsph_io::scene::Pipeline;
 use pdsph_io::scene::model::{Field, Geometry};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -178,16 +176,7 @@ fn ball_of(case: &Case) -> Result<(f64, f64), RunError> {
 }
 
 fn write_summary(runs: &SceneRuns<Verdict>, out: &Path) -> Result<(), String> {
-    let s = &runs.scene.cases[0].scene;
-    let prov = Provenance::new(
-        "gas-ball",
-        &runs.scene.source,
-        None,
-        s.precision.name(),
-        s.dimension,
-        runs.threads,
-        Pipeline::of(s).labels(),
-    );
+    let prov = runs.provenance("gas-ball");
     let mut w = SeriesWriter::create(
         out.join("summary.csv"),
         &[

@@ -36,7 +36,7 @@ use pdsph_io::generate::generate;
 use pdsph_io::plot::{LinePlot, Series, Style, write_png};
 use pdsph_io::provenance::Provenance;
 use pdsph_io::scene::model as sm;
-use pdsph_io::scene::{Case, Pipeline, Scene};
+use pdsph_io::scene::{Case, Scene};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -115,16 +115,7 @@ fn sinking(r: &CaseRun<'_>, key: &str) -> Result<Vec<(u64, f64, f64)>, RunError>
 }
 
 fn provenance<V>(runs: &SceneRuns<V>) -> Provenance {
-    let s = &runs.scene.cases[0].scene;
-    Provenance::new(
-        "soil-column",
-        &runs.scene.source,
-        None,
-        s.precision.name(),
-        s.dimension,
-        runs.threads,
-        Pipeline::of(s).labels(),
-    )
+    runs.provenance("soil-column")
 }
 
 /// M = E(1 − ν)/((1 + ν)(1 − 2ν)) of the scene's (only) material.

@@ -14,8 +14,6 @@ use pdsph_apps::driver::RunError;
 use pdsph_apps::driver::cases::{CaseRun, max_relative_drift, run_cases, series_column};
 use pdsph_apps::driver::eos::jwl_params;
 use pdsph_io::csv::SeriesWriter;
-use pdsph_io::provenance::Provenance;
-use pdsph_io::scene::Pipeline;
 use pdsph_io::scene::model::{Detonation, Material};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -109,16 +107,7 @@ fn main() -> ExitCode {
         }
     };
     let mut pass = true;
-    let s = &runs.scene.cases[0].scene;
-    let prov = Provenance::new(
-        "tnt-slab",
-        &runs.scene.source,
-        None,
-        s.precision.name(),
-        s.dimension,
-        runs.threads,
-        Pipeline::of(s).labels(),
-    );
+    let prov = runs.provenance("tnt-slab");
     let columns = [
         "case",
         "probe",

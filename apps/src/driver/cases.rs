@@ -4,7 +4,8 @@
 //! codes.
 
 use super::{RunError, RunOptions, RunSummary, Simulation, build, run};
-use pdsph_io::scene::{Case, Scene};
+use pdsph_io::provenance::Provenance;
+use pdsph_io::scene::{Case, Pipeline, Scene};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -64,6 +65,23 @@ pub struct SceneRuns<V> {
     pub threads: usize,
     /// (label, result) per case.
     pub results: Vec<(String, V)>,
+}
+
+impl<V> SceneRuns<V> {
+    /// The provenance of a verification's own files (tables, plots) for `program`: the scene,
+    /// its first case's precision, dimension and pipeline, the threads used.
+    pub fn provenance(&self, program: &str) -> Provenance {
+        let s = &self.scene.cases[0].scene;
+        Provenance::new(
+            program,
+            &self.scene.source,
+            None,
+            s.precision.name(),
+            s.dimension,
+            self.threads,
+            Pipeline::of(s).labels(),
+        )
+    }
 }
 
 /// Loads `scene`, runs each of its cases by the driver into `out/<case>/` with `threads`
