@@ -238,42 +238,6 @@ impl InterphaseZone {
         )?)
     }
 
-    /// The cross-species pair forces (N) in the general form
-    /// F_A = Σ_B (V_B Q_A ∇_A W_AB(h_A) − V_A Q_B ∇_B W_BA(h_B)), with Q a per-particle tensor:
-    /// V σ M⁻¹ for a gas particle (then F_A / V_A is [`forces`](Self::forces)), V₀ P K⁻¹ for a
-    /// solid particle whose family takes in its gas neighbours (the energy-conjugate of its
-    /// deformation gradient). `volume` is the current volume. Σ_A F_A = 0 exactly.
-    pub fn pair_forces<T: Real, const D: usize, K: Kernel<T, D>>(
-        &self,
-        kernel: &K,
-        x: &[SVector<T, D>],
-        volume: &[T],
-        h: &[T],
-        q: &[SMatrix<T, D, D>],
-    ) -> Result<Vec<SVector<T, D>>, CouplingError>
-    where
-        Dim<D>: DimOps<D>,
-    {
-        let n = x.len();
-        check("volumes", volume.len(), n)?;
-        check("smoothing lengths", h.len(), n)?;
-        check("tensors", q.len(), n)?;
-        check("neighbour list", self.cross.len(), n)?;
-        Ok((0..n)
-            .map(|a| {
-                let mut f = SVector::<T, D>::zeros();
-                for &b in self.cross.neighbors(a) {
-                    let b = b as usize;
-                    let x_ab = x[a] - x[b];
-                    let g_a = kernel.grad_w(&x_ab, h[a]);
-                    let g_b = kernel.grad_w(&(-x_ab), h[b]);
-                    f += q[a] * (g_a * volume[b]) - q[b] * (g_b * volume[a]);
-                }
-                f
-            })
-            .collect())
-    }
-
     /// Cross-species pressure pairs (N): a solid particle A and a gas particle B interact
     /// through the gas's pressure p_B alone (an inviscid gas carries no shear),
     /// F_A = −V_A V_B p_B (M_A⁻¹ ∇_A W_AB(h_A) − M_B⁻¹ ∇_B W_BA(h_B)) = −F_B, with M⁻¹ the
@@ -345,9 +309,10 @@ impl InterphaseZone {
         Ok((force, heat))
     }
 
-    /// The power (W) each particle's own term of [`pair_forces`](Self::pair_forces) feeds into
-    /// its internal or strain energy, Σ_B V_B (Q_A ∇_A W_AB) · (v_B − v_A);
-    /// Σ_A (F_A · v_A + power_A) = 0 exactly.
+    /// Σ_B V_B (Q_A ∇_A W_AB) · (v_B − v_A) for a per-particle tensor Q: with Q = V σ M⁻¹ the
+    /// power (W) of each particle's own term of the cross forces, which
+    /// [`stress_power`](Self::stress_power) gives per unit volume; with Q = M⁻¹ the cross part
+    /// of the corrected velocity divergence.
     pub fn pair_power<T: Real, const D: usize, K: Kernel<T, D>>(
         &self,
         kernel: &K,

@@ -50,8 +50,6 @@ where
     /// Indices (solids first, then gases) of the particles the zone search considers.
     candidates: Vec<u32>,
     species: Vec<Species>,
-    /// The mixed K⁻¹ of the solid particles of the zone.
-    solid_force_tensors: Vec<(u32, SMatrix<T, D, D>)>,
     time: f64,
     steps: u64,
 }
@@ -104,7 +102,6 @@ where
             zone: InterphaseZone::empty(),
             candidates: Vec::new(),
             species,
-            solid_force_tensors: Vec::new(),
             time: 0.0,
             steps: 0,
         };
@@ -284,7 +281,6 @@ where
                 force.push((a as u32, k_mix_inv));
             }
         }
-        self.solid_force_tensors = force.clone();
         self.pd.set_force_tensors(force);
     }
 
@@ -308,7 +304,7 @@ where
         let zero = SMatrix::<T, D, D>::zeros();
         let (mut m_inv, mut q_div) = (vec![zero; n], vec![zero; n]);
         let mut state = vec![PairState::default(); n];
-        for &(a, k) in &self.solid_force_tensors {
+        for &(a, k) in self.pd.force_tensors() {
             m_inv[a as usize] = k;
         }
         let g_inv = self.gas.correction_inverses();

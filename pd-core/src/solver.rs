@@ -749,6 +749,11 @@ where
         self.force_tensors = tensors;
     }
 
+    /// The tensors set by [`set_force_tensors`](Self::set_force_tensors).
+    pub fn force_tensors(&self) -> &[(u32, SMatrix<T, D, D>)] {
+        &self.force_tensors
+    }
+
     /// v ← v + h a, then the constraints at time t.
     fn kick(&mut self, h: T, t: f64) {
         let (constrained, constraints) = (&self.constrained, &self.constraints);
