@@ -32,7 +32,7 @@ mod stiffness;
 pub use body::{Body, Bonds, Images, ShapeRule, ShapeTensors, SymmetryPlane, gradient};
 pub use error::PdError;
 pub use influence::{Conical, Constant, GaussianInfluence, InfluenceFunction, Parabolic};
-pub use loads::{Constraint, Load, RigidWall, TimeFunction};
+pub use loads::{Constraint, Load, RigidCylinder, RigidWall, TimeFunction};
 pub use shape::{force_density, shape_tensors};
 pub use solver::{
     Adr, AdrProgress, AdrReport, Contact, Damage, Energies, Options, PdSolver, QuasiStatic,

@@ -225,6 +225,31 @@ pub struct RigidWall<T: Real, const D: usize> {
     pub normal: SVector<T, D>,
 }
 
+/// A rigid cylindrical wall the particles inside cannot cross (a barrel): free space is
+/// {x : |x_⊥| ≤ radius}, x_⊥ the part of x − centre normal to the unit `axis` (3D), or
+/// x − centre itself with a zero axis (a circle in 2D). A particle found outside is put back on
+/// it and loses its outward normal velocity, as at a [`RigidWall`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RigidCylinder<T: Real, const D: usize> {
+    /// A point on the axis.
+    pub centre: SVector<T, D>,
+    /// Unit axis, or zero for a circle.
+    pub axis: SVector<T, D>,
+    /// Radius (m).
+    pub radius: T,
+}
+
+impl<T: Real, const D: usize> RigidCylinder<T, D> {
+    /// The gap to the wall (negative outside) and the unit normal into the free side at `x`;
+    /// `None` on the axis itself (no direction, and never outside).
+    pub(crate) fn gap(&self, x: &SVector<T, D>) -> Option<(T, SVector<T, D>)> {
+        let d = x - self.centre;
+        let radial = d - self.axis * d.dot(&self.axis);
+        let r = radial.norm();
+        (r > T::zero()).then(|| (self.radius - r, -radial / r))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -18,7 +18,7 @@
 //! particle writes another's data and no floating-point sum depends on the thread count, so
 //! results are bitwise identical for 1 and N threads.
 
-use crate::loads::{Constraint, Load, RigidWall};
+use crate::loads::{Constraint, Load, RigidCylinder, RigidWall};
 use crate::{Body, Bonds, PdError, ShapeRule, ShapeTensors, gradient};
 use constitutive::{ConstitutiveModel, StepKinematics};
 use nalgebra::{Matrix3, SMatrix, SVector};
@@ -190,6 +190,7 @@ where
     constrained: Vec<[u32; D]>,
     loads: Vec<Load<T, D>>,
     walls: Vec<RigidWall<T, D>>,
+    cylinders: Vec<RigidCylinder<T, D>>,
     time: f64,
     steps: u64,
     /// Displacements (images included).
@@ -303,6 +304,7 @@ where
             constrained: vec![[u32::MAX; D]; n],
             loads: Vec::new(),
             walls: Vec::new(),
+            cylinders: Vec::new(),
             time: 0.0,
             steps: 0,
             u: vec![SVector::zeros(); ne],
@@ -443,6 +445,25 @@ where
     /// Adds a rigid wall.
     pub fn add_wall(&mut self, wall: RigidWall<T, D>) {
         self.walls.push(wall);
+    }
+
+    /// Adds a rigid cylindrical wall around the body (a barrel).
+    pub fn add_cylinder_wall(&mut self, wall: RigidCylinder<T, D>) -> Result<(), PdError> {
+        let axis = wall.axis.norm().to_f64();
+        if !(wall.radius.is_finite() && wall.radius > T::zero())
+            || !(axis == 0.0 || (axis - 1.0).abs() < 1e-6)
+            || !wall.centre.iter().all(|c| c.is_finite())
+        {
+            return Err(PdError::BadBoundary {
+                what: format!(
+                    "cylinder wall: radius {} and |axis| {axis}; expected a finite radius > 0 \
+                     and a unit axis (or a zero one for a circle)",
+                    wall.radius.to_f64()
+                ),
+            });
+        }
+        self.cylinders.push(wall);
+        Ok(())
     }
 
     /// Puts every supported particle in the (3D) Cauchy stress `sigma` (e.g. a patch test's
@@ -647,7 +668,7 @@ where
             .par_iter_mut()
             .zip(self.du[..n].par_iter())
             .for_each(|(u, d)| *u += d);
-        if !self.walls.is_empty() {
+        if !self.walls.is_empty() || !self.cylinders.is_empty() {
             self.apply_walls();
         }
         self.bonds.images.sync_vectors(&mut self.du, n);
@@ -776,18 +797,22 @@ where
 
     fn apply_walls(&mut self) {
         let mut removed = 0.0;
-        for w in &self.walls {
-            for a in 0..self.n {
-                let x = self.body.reference[a] + self.u[a];
-                let gap = (x - w.point).dot(&w.normal);
+        for a in 0..self.n {
+            let x = self.body.reference[a] + self.u[a];
+            let planes = self
+                .walls
+                .iter()
+                .map(|w| Some(((x - w.point).dot(&w.normal), w.normal)));
+            let cylinders = self.cylinders.iter().map(|c| c.gap(&x));
+            for (gap, normal) in planes.chain(cylinders).flatten() {
                 if gap < T::zero() {
-                    self.u[a] -= w.normal * gap;
-                    self.du[a] -= w.normal * gap;
-                    let vn = self.v[a].dot(&w.normal);
+                    self.u[a] -= normal * gap;
+                    self.du[a] -= normal * gap;
+                    let vn = self.v[a].dot(&normal);
                     if vn < T::zero() {
                         let m = (self.body.density[a] * self.body.volume[a]).to_f64();
                         removed += 0.5 * m * vn.to_f64() * vn.to_f64();
-                        self.v[a] -= w.normal * vn;
+                        self.v[a] -= normal * vn;
                     }
                 }
             }

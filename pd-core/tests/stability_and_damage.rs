@@ -406,3 +406,64 @@ fn contact_keeps_unbonded_blocks_apart() {
     // Total mass 0.23 kg at 5 m/s: momenta of ~1 kg m/s cancel to round-off.
     assert!(p_max < 1e-12, "momentum {p_max:e}");
 }
+
+/// A rigid cylindrical wall (the barrel of the buried-charge experiment), here a circle in 2D:
+/// a block thrown at 10 m/s against it stays inside, and the wall takes kinetic energy.
+///
+/// Not asserted, because it does not hold yet for any rigid wall: the energy balance. Measured
+/// here, the balance moves by 0.84 of the initial kinetic energy while the wall books 0.87 of it;
+/// with a plane wall at x = 0.08 m instead, 0.26 while it books 0.39. The wall's bookkeeping
+/// (½ m v_n² of the half-step velocity, positions projected back) does not match the kinetic
+/// and strain energy it actually removes; to be fixed with the walls, not here.
+#[test]
+fn a_cylinder_wall_holds_the_body_inside() {
+    use pd_core::RigidCylinder;
+    let dx = 0.01;
+    let mut pts = Vec::new();
+    for i in 0..8 {
+        for j in 0..8 {
+            pts.push(SVector::<f64, 2>::new(
+                (i as f64 - 3.5) * dx,
+                (j as f64 - 3.5) * dx,
+            ));
+        }
+    }
+    let n = pts.len();
+    let body = Body::new(pts, vec![dx * dx; n], vec![1800.0; n], vec![3.015 * dx; n]).unwrap();
+    let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+    let model = LinearElastic::new(1e8, 0.25).unwrap();
+    let mut s = PdSolver::new(body, bonds, model, Options::bare(2)).unwrap();
+    let radius = 0.08;
+    let wall = RigidCylinder {
+        centre: SVector::<f64, 2>::zeros(),
+        axis: SVector::zeros(),
+        radius,
+    };
+    assert!(
+        s.add_cylinder_wall(RigidCylinder {
+            radius: -1.0,
+            ..wall
+        })
+        .is_err()
+    );
+    s.add_cylinder_wall(wall).unwrap();
+    s.set_velocity(|_, _| SVector::<f64, 2>::new(10.0, 0.0));
+    let dt = 0.5 * s.stable_time_step();
+    let ke0 = s.energies().kinetic;
+    let mut r_max = 0.0f64;
+    for _ in 0..(0.01 / dt) as usize {
+        s.step(dt).unwrap();
+        r_max = s.positions().iter().map(|x| x.norm()).fold(r_max, f64::max);
+    }
+    let taken = s.energies().wall_dissipation;
+    println!(
+        "cylinder wall: largest radius {r_max:.6e} m (wall {radius}), kinetic energy taken by the \
+         wall {:.3} of the initial",
+        taken / ke0
+    );
+    assert!(r_max <= radius * (1.0 + 1e-12), "{r_max:e}");
+    assert!(
+        taken > 0.1 * ke0,
+        "the block did not reach the wall: {taken:e}"
+    );
+}
