@@ -645,7 +645,7 @@ where
     /// loads at tⁿ⁺¹), [`step_forces`](Self::step_forces) (internal forces) and
     /// [`step_end`](Self::step_end) (accelerations, half kick, energy budget). A coupled solver
     /// calls the four itself and adds its forces between the last two
-    /// ([`add_body_force`](Self::add_body_force)).
+    /// ([`add_coupling_force`](Self::add_coupling_force)).
     pub fn step(&mut self, dt: T) -> Result<(), PdError> {
         self.step_begin(dt);
         self.step_kinematics(dt)?;
@@ -738,28 +738,22 @@ where
     }
 
     /// Recomputes the accelerations from the current internal and external forces (after
-    /// [`add_body_force`](Self::add_body_force) outside a step, e.g. a coupled solver's first
-    /// forces).
+    /// [`add_coupling_force`](Self::add_coupling_force) outside a step: a coupled solver's
+    /// first forces).
     pub fn apply_forces(&mut self) {
         self.accelerate();
     }
 
     /// Adds a coupled solver's force density `f` (per unit reference volume) on particle `a`
-    /// for the current step, like [`add_body_force`](Self::add_body_force), its work counted
-    /// also as [`Energies::coupling_work`].
+    /// for the current step, between [`step_kinematics`](Self::step_kinematics) and
+    /// [`step_end`](Self::step_end): an external force density whose work is counted as
+    /// external work and also as [`Energies::coupling_work`].
     pub fn add_coupling_force(&mut self, a: usize, f: SVector<T, D>) {
         if self.coupling_force.is_empty() {
             self.coupling_force = vec![SVector::zeros(); self.n];
             self.coupling_force_old = vec![SVector::zeros(); self.n];
         }
         self.coupling_force[a] += f;
-        self.body_force[a] += f;
-    }
-
-    /// Adds `f` to the external force density (per unit reference volume) of particle `a` for
-    /// the current step, between [`step_kinematics`](Self::step_kinematics) and
-    /// [`step_end`](Self::step_end); its work is counted as external work.
-    pub fn add_body_force(&mut self, a: usize, f: SVector<T, D>) {
         self.body_force[a] += f;
     }
 
