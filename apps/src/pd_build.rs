@@ -596,5 +596,12 @@ pub fn quasi_static_options(o: &sm::QuasiStatic) -> pd_core::QuasiStatic {
         max_newton: o.max_newton_iterations as usize,
         linear_tolerance: o.krylov_tolerance,
         max_linear: o.max_krylov_iterations as usize,
+        krylov: match o.linear_solver {
+            sm::LinearSolver::Auto => pd_core::Krylov::Auto,
+            sm::LinearSolver::Cg => pd_core::Krylov::Cg,
+            sm::LinearSolver::Bicgstab => pd_core::Krylov::Bicgstab,
+        },
+        jvp_step: o.jvp_step,
+        max_cutbacks: o.max_cutbacks as usize,
     }
 }

@@ -67,6 +67,20 @@ pub enum PdError {
         /// What it reported.
         what: String,
     },
+    /// A quasi-static load step failed even after it was halved `cutbacks` times.
+    #[error(
+        "the load step to t = {time:e} s (length {step:e} s) failed after {cutbacks} cutbacks: {source}"
+    )]
+    LoadStep {
+        /// The time the step was to reach (s).
+        time: f64,
+        /// Its length after the cutbacks (s).
+        step: f64,
+        /// How many times it was halved.
+        cutbacks: usize,
+        /// Why its last attempt failed.
+        source: Box<PdError>,
+    },
     /// The neighbour search rejected its input.
     #[error(transparent)]
     Neighbor(#[from] NeighborError),

@@ -35,7 +35,7 @@ pub use influence::{Conical, Constant, GaussianInfluence, InfluenceFunction, Par
 pub use loads::{Constraint, Load, RigidCylinder, RigidWall, TimeFunction};
 pub use shape::{force_density, shape_tensors};
 pub use solver::{
-    Adr, AdrProgress, AdrReport, Contact, Damage, Energies, Options, PdSolver, QuasiStatic,
+    Adr, AdrProgress, AdrReport, Contact, Damage, Energies, Krylov, Options, PdSolver, QuasiStatic,
     QuasiStaticReport, Stabilization, StableStep, TimeStepCheck, TrialBuffers, Viscosity,
 };
 pub use stiffness::stiffness_bound;

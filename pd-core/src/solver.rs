@@ -1375,4 +1375,4 @@ impl RoundOff {
         best <= self.accept && since >= 1000.max(done / 5)
     }
 }
-pub use quasistatic::{QuasiStatic, QuasiStaticReport, StableStep, TrialBuffers};
+pub use quasistatic::{Krylov, QuasiStatic, QuasiStaticReport, StableStep, TrialBuffers};

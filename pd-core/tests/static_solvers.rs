@@ -16,7 +16,8 @@ use constitutive::{ConstitutiveModel, DruckerPrager, DruckerPragerParameters, Li
 use nalgebra::{Matrix3, SVector};
 use neighbors::{CellList, Dim, DimOps, Real, lattice};
 use pd_core::{
-    Adr, Body, Bonds, Conical, Load, Options, PdSolver, QuasiStatic, SymmetryPlane, TimeFunction,
+    Adr, Body, Bonds, Conical, Load, Options, PdError, PdSolver, QuasiStatic, Stabilization,
+    SymmetryPlane, TimeFunction,
 };
 
 const DX: f64 = 0.1;
@@ -24,6 +25,19 @@ const HEIGHT: f64 = 1.6;
 const PRESSURE: f64 = 1000.0;
 
 fn column<T: Real, M: ConstitutiveModel<T, 3>>(model: M, time: TimeFunction) -> PdSolver<T, 3, M>
+where
+    Dim<3>: DimOps<3>,
+{
+    column_under(model, time, PRESSURE, Options::bare(3))
+}
+
+/// The column under top pressure `pressure` (Pa), with `options`.
+fn column_under<T: Real, M: ConstitutiveModel<T, 3>>(
+    model: M,
+    time: TimeFunction,
+    pressure: f64,
+    options: Options<T>,
+) -> PdSolver<T, 3, M>
 where
     Dim<3>: DimOps<3>,
 {
@@ -65,7 +79,7 @@ where
         },
     ];
     let bonds = Bonds::build_with_symmetry(&body, &Conical, &mut CellList::new(), &planes).unwrap();
-    let mut s = PdSolver::new(body, bonds, model, Options::bare(3)).unwrap();
+    let mut s = PdSolver::new(body, bonds, model, options).unwrap();
     // σ̂ = −e_z ⊗ e_z (unit pressure on the top face) over the particles within two horizons
     // of the top: its forces sum to the 0.16 m² area times the unit pressure.
     let top: Vec<u32> = (0..m as u32)
@@ -82,7 +96,7 @@ where
     s.add_load(Load::Traction {
         particles: top,
         force,
-        amplitude: T::c(PRESSURE),
+        amplitude: T::c(pressure),
         time,
     })
     .unwrap();
@@ -260,4 +274,72 @@ fn the_exact_stretch_is_an_equilibrium() {
     );
     assert!(r32 < 10.0 * f32::EPSILON as f64, "f32 residual {r32}");
     assert!(r64 < 1e-11, "f64 residual {r64}");
+}
+
+/// Load-step cutback. A linear elastic column squeezed to ln F = −0.2 (p = 0.2 M, strongly
+/// non-linear geometrically) in one load increment with Newton allowed three iterations: the
+/// full step needs four (measured), so it fails with a typed error when cutback is off, and with
+/// cutback on the solver halves it and reaches the load. The answer is then the exact stretch
+/// up to the midpoint integration of the logarithmic strain, whose error is (Δ ln F)³/12 per
+/// step, so at most (0.1)²/12 = 8.3e-4 of the total when every step is at most half the load
+/// (measured 4.6e-4 with steps of ½, ¼, ¼).
+///
+/// Zero-energy-mode control is on (C = 0.05): under a compressive stress of 0.2 M the bare
+/// correspondence tangent is indefinite in its hourglass modes, CG and BiCGSTAB then diverge
+/// from the second Newton iteration on, and no amount of cutting helps (measured: the bare
+/// column fails at 4 % strain with steps of 1/256 of the load). The error message of that
+/// failure is checked too: it names the step and what failed, never a NaN.
+#[test]
+fn a_failed_load_step_is_cut_back() {
+    let model = LinearElastic::<f64>::new(98454200.0, 0.25).unwrap();
+    let m = p_wave_modulus(98_454_200.0, 0.25);
+    let p = 0.2 * m;
+    let ramp = TimeFunction::Ramp {
+        duration: 1.0,
+        cosine: false,
+    };
+    let stabilized = || {
+        let mut o = Options::bare(3);
+        o.stabilization = Some(Stabilization { coefficient: 0.05 });
+        column_under::<f64, _>(model, ramp.clone(), p, o)
+    };
+    let opts = |max_cutbacks| QuasiStatic {
+        tolerance: 1e-10,
+        max_newton: 3,
+        max_cutbacks,
+        ..QuasiStatic::default()
+    };
+    let mut s = stabilized();
+    let e = s.solve_quasi_static(&opts(0), 1.0, |_| {}).unwrap_err();
+    assert!(
+        matches!(e, PdError::NoConvergence { iterations: 3, .. }),
+        "without cutback: {e}"
+    );
+    assert_eq!(s.time(), 0.0, "a failed step commits nothing");
+    assert!(s.displacement().iter().all(|u| u.norm() == 0.0));
+
+    let mut s = stabilized();
+    let mut seen = Vec::new();
+    let r = s
+        .solve_quasi_static(&opts(8), 1.0, |s| seen.push(s.time()))
+        .unwrap();
+    let err = column_error(&s, p, m);
+    println!(
+        "cutback: {} steps, {} cutbacks, smallest {}, {} Newton, {} Krylov iterations, error {err:.2e}, {:.2} s",
+        r.steps, r.cutbacks, r.smallest_step, r.newton_iterations, r.linear_iterations, r.wall_s
+    );
+    assert!(r.cutbacks >= 1 && r.steps == r.cutbacks + 1, "{r:?}");
+    assert!(r.smallest_step <= 0.5);
+    assert_eq!(seen.len(), r.steps, "every committed step is observed");
+    assert_eq!(*seen.last().unwrap(), 1.0);
+    assert!(err < 8.3e-4, "error {err} against the exact stretch");
+
+    // The bare column: the failure is reported with its cause.
+    let mut s = column_under::<f64, _>(model, ramp.clone(), p, Options::bare(3));
+    let e = s.solve_quasi_static(&opts(2), 1.0, |_| {}).unwrap_err();
+    let msg = e.to_string();
+    println!("bare column: {msg}");
+    assert!(matches!(e, PdError::LoadStep { cutbacks: 2, .. }), "{msg}");
+    assert!(msg.contains("zero-energy-mode control"), "{msg}");
+    assert!(!msg.contains("NaN"), "{msg}");
 }

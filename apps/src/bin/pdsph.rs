@@ -506,7 +506,7 @@ Solvers ([solver.*], exactly one):
     tolerance (-), max_iterations, load_steps, fictitious_density = \"stiffness_bound\" | \"physical\"
 [solver.quasi_static]           Newton–Krylov, matrix-free (faer)
     load_steps, newton_tolerance (-), max_newton_iterations, linear_solver = \"auto\" | \"cg\" | \"bicgstab\",
-    krylov_tolerance (-), max_krylov_iterations, jvp_step (-)
+    krylov_tolerance (-), max_krylov_iterations, jvp_step (-, default automatic), max_cutbacks (8)
 
 Per body: detonation = \"constant_volume\" | { programmed_burn = { velocity, initiation, front_width_ratio } },
 pressure_control = { mean_pressure (Pa), time_function }. See docs/scene-format.md.

@@ -1048,13 +1048,17 @@ pub struct QuasiStatic {
     /// Krylov iteration limit.
     pub max_krylov_iterations: u64,
     /// Finite-difference step of the Jacobian–vector product, relative to the displacement
-    /// scale (-). Default 1e-7.
-    #[serde(default = "default_jvp_step")]
-    pub jvp_step: f64,
+    /// scale (-). Default: automatic, √ε with forward differences in f64 (1.5e-8) and ε^(1/3)
+    /// with central differences in f32 (4.9e-3).
+    #[serde(default)]
+    pub jvp_step: Option<f64>,
+    /// How many times a failed load step may be halved (load-step cutback). Default 8.
+    #[serde(default = "default_max_cutbacks")]
+    pub max_cutbacks: u64,
 }
 
-fn default_jvp_step() -> f64 {
-    1e-7
+fn default_max_cutbacks() -> u64 {
+    8
 }
 
 /// Krylov method.

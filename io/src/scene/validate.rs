@@ -1257,7 +1257,9 @@ fn solver_and_time(v: &mut V<'_>, scene: &SceneFile) {
                 "Krylov tolerance",
                 "-",
             );
-            v.positive(&format!("{p}.jvp_step"), q.jvp_step, "JVP step", "-");
+            if let Some(h) = q.jvp_step {
+                v.positive(&format!("{p}.jvp_step"), h, "JVP step", "-");
+            }
             if q.max_newton_iterations == 0 {
                 v.f.expected(
                     format!("{p}.max_newton_iterations"),

@@ -36,6 +36,29 @@ pub struct QuasiStatic {
     pub linear_tolerance: f64,
     /// Krylov iterations per linear solve at most.
     pub max_linear: usize,
+    /// Which Krylov method solves the Newton systems.
+    pub krylov: Krylov,
+    /// The finite-difference step of the Jacobian–vector products relative to the
+    /// displacement scale; `None` chooses it from the precision: √ε with forward differences
+    /// in f64, ε^(1/3) with central differences in f32.
+    pub jvp_step: Option<f64>,
+    /// How many times a load step that fails (Newton does not converge, a linear solve
+    /// breaks down, a trial state is inadmissible) may be halved before the solve gives up.
+    /// Past a limit load a softening or perfectly plastic body needs smaller steps than the
+    /// elastic part of its path; 0 turns cutback off.
+    pub max_cutbacks: usize,
+}
+
+/// The Krylov method of the Newton systems.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Krylov {
+    /// Conjugate gradient where the material's tangent is symmetric, BiCGSTAB otherwise.
+    #[default]
+    Auto,
+    /// Conjugate gradient (falls back to BiCGSTAB when the operator turns out indefinite).
+    Cg,
+    /// BiCGSTAB.
+    Bicgstab,
 }
 
 impl Default for QuasiStatic {
@@ -46,6 +69,9 @@ impl Default for QuasiStatic {
             max_newton: 20,
             linear_tolerance: 1e-6,
             max_linear: 2000,
+            krylov: Krylov::Auto,
+            jvp_step: None,
+            max_cutbacks: 8,
         }
     }
 }
@@ -55,8 +81,14 @@ impl Default for QuasiStatic {
 pub struct QuasiStaticReport {
     /// "cg" (symmetric tangent) or "bicgstab".
     pub method: &'static str,
-    /// Load increments taken.
+    /// Load increments asked for.
     pub increments: usize,
+    /// Load steps committed (the increments plus the extra steps cutbacks made).
+    pub steps: usize,
+    /// Failed load steps that were halved.
+    pub cutbacks: usize,
+    /// The shortest committed load step (in the time of the loads, s).
+    pub smallest_step: f64,
     /// Newton iterations in all.
     pub newton_iterations: usize,
     /// Krylov iterations in all.
@@ -277,12 +309,18 @@ where
         mut observe: impl FnMut(&Self),
     ) -> Result<QuasiStaticReport, PdError> {
         let start = Instant::now();
-        let symmetric = self.model.symmetric_tangent();
+        let symmetric = match opts.krylov {
+            Krylov::Auto => self.model.symmetric_tangent(),
+            Krylov::Cg => true,
+            Krylov::Bicgstab => false,
+        };
         let k_dof = self.dof_stiffness();
-        let n = self.n;
         let mut report = QuasiStaticReport {
             method: if symmetric { "cg" } else { "bicgstab" },
             increments: opts.increments.max(1),
+            steps: 0,
+            cutbacks: 0,
+            smallest_step: f64::INFINITY,
             newton_iterations: 0,
             linear_iterations: 0,
             residual_evaluations: 0,
@@ -292,155 +330,58 @@ where
             round_off_limited: false,
             wall_s: 0.0,
         };
-        let mut r = vec![SVector::<T, D>::zeros(); n];
-        let mut buf = TrialBuffers::default();
+        let mut work = NewtonWork {
+            r: vec![SVector::<T, D>::zeros(); self.n],
+            buf: TrialBuffers::default(),
+            k_dof,
+            symmetric,
+        };
         let t0 = self.time;
-        let lambda = T::one();
         for inc in 1..=report.increments {
-            let mut u = self.begin_increment(t0, end_time, inc, report.increments);
-            self.trial_residual_with(&u, lambda, &mut r, &mut buf)?;
-            let scale = self.load_scale().max(norm(&r));
-            let floor = super::RoundOff::of::<T>(opts.tolerance);
-            let mut previous = f64::INFINITY;
-            for newton in 0..=opts.max_newton {
-                self.trial_residual_with(&u, lambda, &mut r, &mut buf)?;
-                report.residual_evaluations += 1;
-                let rn = norm(&r);
-                report.residual = rn / scale;
-                if report.residual <= floor.target {
-                    break;
-                }
-                if report.residual <= floor.accept && report.residual > 0.5 * previous {
-                    report.round_off_limited = true;
-                    break;
-                }
-                previous = report.residual;
-                if newton == opts.max_newton {
-                    return Err(PdError::NoConvergence {
-                        what: "Newton iteration of the quasi-static solver",
-                        residual: report.residual,
-                        iterations: newton,
-                    });
-                }
-                let op = Jacobian {
-                    solver: self,
-                    u: &u,
-                    r0: &r,
-                    lambda,
-                    k_dof: &k_dof,
-                    evaluations: std::sync::atomic::AtomicUsize::new(0),
-                    buffers: Default::default(),
-                };
-                let precond = Jacobi {
-                    inv_diag: k_dof
-                        .iter()
-                        .flat_map(|&k| std::iter::repeat_n(1.0 / k, D))
-                        .collect(),
-                };
-                let eta = opts
-                    .linear_tolerance
-                    .max(jvp_noise::<T>())
-                    .max(0.1 * floor.target / report.residual)
-                    .min(0.5);
-                let rhs = flatten(&r);
-                let mut x = Mat::<f64>::zeros(n * D, 1);
-                // BiCGSTAB for a non-symmetric tangent, and for a symmetric one that has turned
-                // indefinite (past a limit load, where CG breaks down).
-                let bicg = |x: &mut Mat<f64>| -> (usize, bool) {
-                    let mut mem = MemBuffer::new(bicgstab_scratch(
-                        &precond,
-                        &IdentityPrecond { dim: n * D },
-                        &op,
-                        1,
-                        Par::Seq,
-                    ));
-                    let params = BicgParams {
-                        abs_tolerance: 0.0,
-                        rel_tolerance: eta,
-                        max_iters: opts.max_linear,
-                        ..Default::default()
-                    };
-                    match bicgstab(
-                        x.as_mut(),
-                        &precond,
-                        IdentityPrecond { dim: n * D },
-                        &op,
-                        rhs.as_ref(),
-                        params,
-                        |_| {},
-                        Par::Seq,
-                        MemStack::new(&mut mem),
-                    ) {
-                        Ok(info) => (info.iter_count, false),
-                        // x holds the last iterate: the Newton residual judges it.
-                        Err(BicgError::NoConvergence { .. }) => (opts.max_linear, true),
+            let t_end = t0 + (end_time - t0) * inc as f64 / report.increments as f64;
+            // The sub-steps still to take, the next on top, each with its halving depth: a
+            // failed step is replaced by its two halves (load-step cutback).
+            let mut pending = vec![(t_end, 0usize)];
+            while let Some(&(target, depth)) = pending.last() {
+                let t_start = self.time;
+                let mut u = self.begin_step(target);
+                match self.newton(opts, &mut u, &mut work, &mut report) {
+                    Ok(()) => {
+                        self.commit_displacement(&u)?;
+                        report.steps += 1;
+                        report.smallest_step = report.smallest_step.min(target - t_start);
+                        pending.pop();
+                        observe(self);
                     }
-                };
-                let (iters, unconverged) = if symmetric {
-                    let mut mem =
-                        MemBuffer::new(conjugate_gradient_scratch(&precond, &op, 1, Par::Seq));
-                    let params = CgParams {
-                        abs_tolerance: 0.0,
-                        rel_tolerance: eta,
-                        max_iters: opts.max_linear,
-                        ..Default::default()
-                    };
-                    match conjugate_gradient(
-                        x.as_mut(),
-                        &precond,
-                        &op,
-                        rhs.as_ref(),
-                        params,
-                        |_| {},
-                        Par::Seq,
-                        MemStack::new(&mut mem),
-                    ) {
-                        Ok(info) => (info.iter_count, false),
-                        Err(CgError::NoConvergence { .. }) => (opts.max_linear, true),
-                        Err(CgError::NonPositiveDefiniteOperator) => {
-                            report.indefinite_fallbacks += 1;
-                            x.fill(0.0);
-                            bicg(&mut x)
-                        }
-                        Err(e) => {
-                            return Err(PdError::LinearSolver {
-                                what: format!("conjugate gradient: {e:?}"),
+                    Err(e) => {
+                        // Nothing was committed: back to the start of the step.
+                        self.time = t_start;
+                        self.update_body_force();
+                        let recoverable = matches!(
+                            e,
+                            PdError::NoConvergence { .. }
+                                | PdError::LinearSolver { .. }
+                                | PdError::Material { .. }
+                        );
+                        if !recoverable || depth >= opts.max_cutbacks {
+                            return Err(if recoverable && opts.max_cutbacks > 0 {
+                                PdError::LoadStep {
+                                    time: target,
+                                    step: target - t_start,
+                                    cutbacks: depth,
+                                    source: Box::new(e),
+                                }
+                            } else {
+                                e
                             });
                         }
-                    }
-                } else {
-                    bicg(&mut x)
-                };
-                // CG can also break down without noticing (a vanishing pᵀ A p past a limit
-                // load gives a non-finite iterate): the same fallback.
-                let (iters, unconverged) = if symmetric && x.col(0).iter().any(|v| !v.is_finite()) {
-                    report.indefinite_fallbacks += 1;
-                    x.fill(0.0);
-                    bicg(&mut x)
-                } else {
-                    (iters, unconverged)
-                };
-                if unconverged {
-                    report.linear_unconverged += 1;
-                }
-                if x.col(0).iter().any(|v| !v.is_finite()) {
-                    return Err(PdError::LinearSolver {
-                        what: format!("{} produced a non-finite Newton step", report.method),
-                    });
-                }
-                report.linear_iterations += iters;
-                report.residual_evaluations +=
-                    op.evaluations.load(std::sync::atomic::Ordering::Relaxed);
-                report.newton_iterations += 1;
-                for a in 0..n {
-                    for k in 0..D {
-                        u[a][k] += T::c(x[(a * D + k, 0)]);
+                        report.cutbacks += 1;
+                        pending.pop();
+                        pending.push((target, depth + 1));
+                        pending.push((0.5 * (t_start + target), depth + 1));
                     }
                 }
             }
-            // Commit the increment as one material step.
-            self.commit_displacement(&u)?;
-            observe(self);
         }
         for v in &mut self.v {
             *v = SVector::zeros();
@@ -452,9 +393,199 @@ where
         Ok(report)
     }
 
-    /// Advances the time to increment `inc` of `count` between `t0` and `end_time`, evaluates
-    /// the loads there, and returns the committed displacements plus the prescribed increments
-    /// of the velocity-constrained components (the initial guess of the increment).
+    /// Newton's method on one load step, from the initial guess `u` (updated in place);
+    /// commits nothing. Errors when it does not converge within `opts.max_newton`, when a
+    /// linear solve breaks down, or when a trial state is inadmissible.
+    fn newton(
+        &self,
+        opts: &QuasiStatic,
+        u: &mut [SVector<T, D>],
+        work: &mut NewtonWork<T, D>,
+        report: &mut QuasiStaticReport,
+    ) -> Result<(), PdError> {
+        let n = self.n;
+        let symmetric = work.symmetric;
+        let k_dof = &work.k_dof;
+        let r = &mut work.r;
+        let buf = &mut work.buf;
+        self.trial_residual_with(u, T::one(), r, buf)?;
+        let scale = self.load_scale().max(norm(r));
+        let floor = super::RoundOff::of::<T>(opts.tolerance);
+        let mut previous = f64::INFINITY;
+        let mut newton = 0;
+        let mut unconverged_solve = false;
+        loop {
+            if let Err(e) = self.trial_residual_with(u, T::one(), r, buf) {
+                return Err(if unconverged_solve {
+                    PdError::LinearSolver {
+                        what: format!(
+                            "the step of an unconverged {} solve made a trial state \
+                             inadmissible ({e}); an indefinite tangent is the usual cause, \
+                             such as zero-energy modes under compression, which \
+                             zero-energy-mode control removes",
+                            report.method
+                        ),
+                    }
+                } else {
+                    e
+                });
+            }
+            report.residual_evaluations += 1;
+            let rn = norm(r);
+            report.residual = rn / scale;
+            if !report.residual.is_finite() {
+                return Err(PdError::LinearSolver {
+                    what: "the Newton residual is not finite (a non-finite stress)".into(),
+                });
+            }
+            if report.residual <= floor.target {
+                return Ok(());
+            }
+            if report.residual <= floor.accept && report.residual > 0.5 * previous {
+                report.round_off_limited = true;
+                return Ok(());
+            }
+            previous = report.residual;
+            if newton == opts.max_newton {
+                return Err(PdError::NoConvergence {
+                    what: "Newton iteration of the quasi-static solver",
+                    residual: report.residual,
+                    iterations: newton,
+                });
+            }
+            let op = Jacobian {
+                solver: self,
+                u,
+                r0: r,
+                lambda: T::one(),
+                k_dof,
+                evaluations: std::sync::atomic::AtomicUsize::new(0),
+                buffers: Default::default(),
+                failure: Default::default(),
+                step: opts.jvp_step,
+            };
+            let precond = Jacobi {
+                inv_diag: k_dof
+                    .iter()
+                    .flat_map(|&k| std::iter::repeat_n(1.0 / k, D))
+                    .collect(),
+            };
+            let eta = opts
+                .linear_tolerance
+                .max(jvp_noise::<T>())
+                .max(0.1 * floor.target / report.residual)
+                .min(0.5);
+            let rhs = flatten(r);
+            let mut x = Mat::<f64>::zeros(n * D, 1);
+            // BiCGSTAB for a non-symmetric tangent, and for a symmetric one that has turned
+            // indefinite (past a limit load, where CG breaks down).
+            let bicg = |x: &mut Mat<f64>| -> (usize, bool) {
+                let mut mem = MemBuffer::new(bicgstab_scratch(
+                    &precond,
+                    &IdentityPrecond { dim: n * D },
+                    &op,
+                    1,
+                    Par::Seq,
+                ));
+                let params = BicgParams {
+                    abs_tolerance: 0.0,
+                    rel_tolerance: eta,
+                    max_iters: opts.max_linear,
+                    ..Default::default()
+                };
+                match bicgstab(
+                    x.as_mut(),
+                    &precond,
+                    IdentityPrecond { dim: n * D },
+                    &op,
+                    rhs.as_ref(),
+                    params,
+                    |_| {},
+                    Par::Seq,
+                    MemStack::new(&mut mem),
+                ) {
+                    Ok(info) => (info.iter_count, false),
+                    // x holds the last iterate: the Newton residual judges it.
+                    Err(BicgError::NoConvergence { .. }) => (opts.max_linear, true),
+                }
+            };
+            let (iters, unconverged) = if symmetric {
+                let mut mem =
+                    MemBuffer::new(conjugate_gradient_scratch(&precond, &op, 1, Par::Seq));
+                let params = CgParams {
+                    abs_tolerance: 0.0,
+                    rel_tolerance: eta,
+                    max_iters: opts.max_linear,
+                    ..Default::default()
+                };
+                match conjugate_gradient(
+                    x.as_mut(),
+                    &precond,
+                    &op,
+                    rhs.as_ref(),
+                    params,
+                    |_| {},
+                    Par::Seq,
+                    MemStack::new(&mut mem),
+                ) {
+                    Ok(info) => (info.iter_count, false),
+                    Err(CgError::NoConvergence { .. }) => (opts.max_linear, true),
+                    Err(CgError::NonPositiveDefiniteOperator) => {
+                        report.indefinite_fallbacks += 1;
+                        x.fill(0.0);
+                        op.clear_failure();
+                        bicg(&mut x)
+                    }
+                    Err(e) => {
+                        return Err(PdError::LinearSolver {
+                            what: format!("conjugate gradient: {e:?}"),
+                        });
+                    }
+                }
+            } else {
+                bicg(&mut x)
+            };
+            // CG can also break down without noticing (a vanishing pᵀ A p past a limit
+            // load gives a non-finite iterate): the same fallback.
+            let (iters, unconverged) = if symmetric && x.col(0).iter().any(|v| !v.is_finite()) {
+                report.indefinite_fallbacks += 1;
+                x.fill(0.0);
+                op.clear_failure();
+                bicg(&mut x)
+            } else {
+                (iters, unconverged)
+            };
+            if unconverged {
+                report.linear_unconverged += 1;
+            }
+            unconverged_solve = unconverged;
+            report.linear_iterations += iters;
+            report.residual_evaluations +=
+                op.evaluations.load(std::sync::atomic::Ordering::Relaxed);
+            if x.col(0).iter().any(|v| !v.is_finite()) {
+                let why = op
+                    .take_failure()
+                    .unwrap_or_else(|| "the Krylov recurrence broke down".into());
+                return Err(PdError::LinearSolver {
+                    what: format!(
+                        "{} produced a non-finite Newton step (Newton iteration {}): {why}",
+                        report.method,
+                        newton + 1
+                    ),
+                });
+            }
+            report.newton_iterations += 1;
+            for a in 0..n {
+                for k in 0..D {
+                    u[a][k] += T::c(x[(a * D + k, 0)]);
+                }
+            }
+            newton += 1;
+        }
+    }
+
+    /// Advances the time to increment `inc` of `count` between `t0` and `end_time`:
+    /// [`PdSolver::begin_step`] to that time.
     pub(crate) fn begin_increment(
         &mut self,
         t0: f64,
@@ -462,8 +593,15 @@ where
         inc: usize,
         count: usize,
     ) -> Vec<SVector<T, D>> {
+        self.begin_step(t0 + (end_time - t0) * inc as f64 / count as f64)
+    }
+
+    /// Advances the time to `t`, evaluates the loads there, and returns the committed
+    /// displacements plus the prescribed increments of the velocity-constrained components
+    /// (the initial guess of the step). Nothing is committed: setting the time back and
+    /// calling [`PdSolver::update_body_force`] undoes it.
+    pub(crate) fn begin_step(&mut self, t: f64) -> Vec<SVector<T, D>> {
         let t_prev = self.time;
-        let t = t0 + (end_time - t0) * inc as f64 / count as f64;
         let t_mid = 0.5 * (t_prev + t);
         self.time = t;
         self.update_body_force();
@@ -520,6 +658,8 @@ where
             k_dof: &k_dof,
             evaluations: std::sync::atomic::AtomicUsize::new(0),
             buffers: Default::default(),
+            failure: Default::default(),
+            step: None,
         };
         let op = MassScaled {
             jac: &jac,
@@ -547,6 +687,11 @@ where
             MemStack::new(&mut mem),
             params,
         );
+        if let Some(why) = jac.take_failure() {
+            return Err(PdError::LinearSolver {
+                what: format!("Krylov–Schur estimate of the largest eigenvalue: {why}"),
+            });
+        }
         if info.n_converged_eigen == 0 {
             return Err(PdError::NoConvergence {
                 what: "Krylov–Schur estimate of the largest eigenvalue",
@@ -588,6 +733,18 @@ where
     k_dof: &'a [f64],
     evaluations: std::sync::atomic::AtomicUsize,
     buffers: std::sync::Mutex<TrialBuffers<T, D>>,
+    /// The relative finite-difference step, if not automatic.
+    step: Option<f64>,
+    /// Why the first failed product failed (it returned NaN so that the Krylov method stops).
+    failure: std::sync::Mutex<Option<String>>,
+}
+
+/// The work space of [`PdSolver::solve_quasi_static`]'s Newton iterations.
+struct NewtonWork<T: Real, const D: usize> {
+    r: Vec<SVector<T, D>>,
+    buf: TrialBuffers<T, D>,
+    k_dof: Vec<f64>,
+    symmetric: bool,
 }
 
 impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> core::fmt::Debug for Jacobian<'_, T, D, M>
@@ -603,9 +760,31 @@ impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> Jacobian<'_, T, D, M>
 where
     Dim<D>: DimOps<D>,
 {
+    /// Records the first reason a product failed.
+    fn fail(&self, why: String) {
+        let mut f = self.failure.lock().unwrap_or_else(|e| e.into_inner());
+        f.get_or_insert(why);
+    }
+    fn clear_failure(&self) {
+        *self.failure.lock().unwrap_or_else(|e| e.into_inner()) = None;
+    }
+    fn take_failure(&self) -> Option<String> {
+        self.failure
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take()
+    }
+
     fn apply_vec(&self, x: &[f64], out: &mut [f64]) {
         let n = self.u.len();
         let xn = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if !xn.is_finite() {
+            self.fail(format!(
+                "the Krylov method applied the tangent to a non-finite vector (max |x| = {xn})"
+            ));
+            out.iter_mut().for_each(|o| *o = f64::NAN);
+            return;
+        }
         if xn == 0.0 {
             out.iter_mut().for_each(|o| *o = 0.0);
             return;
@@ -614,11 +793,11 @@ where
         // √ε = 3.5e-4 would cap every linear solve near 10⁻³: with h at ε^(1/3) of the
         // displacement scale the noise is ε^(2/3) = 2.4e-5 and the truncation error O(h²).
         let central = jvp_is_central::<T>();
-        let eps = if central {
+        let eps = self.step.unwrap_or(if central {
             T::EPSILON.to_f64().cbrt()
         } else {
             T::EPSILON.to_f64().sqrt()
-        };
+        });
         let k_mean = self.k_dof.iter().sum::<f64>() / n as f64;
         let r_scale = self
             .r0
@@ -647,9 +826,13 @@ where
             }));
             self.evaluations
                 .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            self.solver
-                .trial_residual_with(&trial, self.lambda, r, buf)
-                .is_ok()
+            match self.solver.trial_residual_with(&trial, self.lambda, r, buf) {
+                Ok(()) => true,
+                Err(e) => {
+                    self.fail(format!("a perturbed trial state failed: {e}"));
+                    false
+                }
+            }
         };
         let mut ok = evaluate(1.0, &mut r, buf);
         if central && ok {
@@ -659,6 +842,11 @@ where
         if !ok {
             out.iter_mut().for_each(|o| *o = f64::NAN);
         } else {
+            if let Some(i) = (0..n).find(|&a| !r[a].iter().all(|v| v.is_finite())) {
+                self.fail(format!(
+                    "a perturbed trial state gave a non-finite force at particle {i}"
+                ));
+            }
             for a in 0..n {
                 for k in 0..D {
                     let i = a * D + k;
