@@ -36,7 +36,7 @@ use pdsph_io::generate::generate;
 use pdsph_io::plot::{LinePlot, Series, Style, write_png};
 use pdsph_io::provenance::Provenance;
 use pdsph_io::scene::model as sm;
-use pdsph_io::scene::{Case, Scene};
+use pdsph_io::scene::{Case, Pipeline, Scene};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -587,21 +587,42 @@ fn yield_part(cli: &Cli) -> Result<(), Error> {
         "\nUnconfined column: the peak load against q_u × area = {:.4e} N",
         q_u * area
     );
+    let threads = cli
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let prov = Provenance::new(
+        "soil-column",
+        &scene.source,
+        Some("yield"),
+        s.precision.name(),
+        s.dimension,
+        threads,
+        Pipeline::of(s).labels(),
+    );
     let cases = vec![("yield".to_string(), scene.cases[0].clone())];
-    let runs = run_listed(scene, &cases, &cli.out, cli.threads, "soil-column", |r| {
-        let load = series_column(&r.dir, "reaction_force.top_z")?;
-        let history = sinking(r, "boundaries.top")?
-            .into_iter()
-            .zip(load)
-            .map(|((_, t, u), f)| (t, u, -f))
-            .collect();
-        Ok(YieldResult {
-            history,
-            wall_s: r.summary.wall_s,
-        })
-    })?;
-    let prov = provenance(&runs);
-    let r = &runs.results[0].1;
+    // A solve that fails past the limit load still leaves its series: the peak reached is
+    // reported from it, with the failure, and the part fails.
+    let outcome = run_listed(scene, &cases, &cli.out, cli.threads, "soil-column", |r| {
+        Ok(r.summary.wall_s)
+    });
+    let (wall_s, failure) = match outcome {
+        Ok(runs) => (runs.results[0].1, None),
+        Err(e) => (f64::NAN, Some(e)),
+    };
+    let dir = cli.out.join("yield");
+    let column = |name: &str| series_column(&dir, name);
+    let (t, u, f) = match (
+        column("time"),
+        column("mean_displacement.boundaries.top_z"),
+        column("reaction_force.top_z"),
+    ) {
+        (Ok(t), Ok(u), Ok(f)) => (t, u, f),
+        _ => return Err(failure.map_or("yield: no series".into(), |e| e.to_string().into())),
+    };
+    let r = YieldResult {
+        history: (0..t.len()).map(|i| (t[i], -u[i], -f[i])).collect(),
+        wall_s,
+    };
     let mut hist = SeriesWriter::create(
         cli.out.join("yield_history.csv"),
         &["time_s", "top_displacement_m", "load_n"],
@@ -613,10 +634,25 @@ fn yield_part(cli: &Cli) -> Result<(), Error> {
     let peak = r.history.iter().map(|h| h.2).fold(0.0, f64::max);
     let mut table = SeriesWriter::create(
         cli.out.join("yield.csv"),
-        &["peak_load_n", "q_u_area_n", "rel_error", "wall_s"],
+        &[
+            "peak_load_n",
+            "q_u_area_n",
+            "rel_error",
+            "end_time_s",
+            "completed",
+            "wall_s",
+        ],
         &prov,
     )?;
-    table.row(&[peak, q_u * area, peak / (q_u * area) - 1.0, r.wall_s])?;
+    let reached = r.history.last().map_or(0.0, |h| h.0);
+    table.row(&[
+        peak,
+        q_u * area,
+        peak / (q_u * area) - 1.0,
+        reached,
+        if failure.is_none() { 1.0 } else { 0.0 },
+        r.wall_s,
+    ])?;
     println!(
         "  peak load {:.4e} N, q_u × area {:.4e} N, error {:+.2}% (target 5 %), {:.1} s",
         peak,
@@ -649,7 +685,13 @@ fn yield_part(cli: &Cli) -> Result<(), Error> {
         &prov,
         (900, 600),
     )?;
-    Ok(())
+    match failure {
+        None => Ok(()),
+        Some(e) => {
+            println!("  the solve stopped at t = {reached} s (the load above is the peak reached)");
+            Err(e.to_string().into())
+        }
+    }
 }
 
 fn main() -> ExitCode {
