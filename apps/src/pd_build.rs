@@ -86,7 +86,8 @@ pub struct PdCase<T: Real, const D: usize> {
     pub particles: Particles<T, D>,
 }
 
-fn to_time_function(f: &sm::TimeFunction) -> TimeFunction {
+/// The solver's form of a scene time function.
+pub(crate) fn to_time_function(f: &sm::TimeFunction) -> TimeFunction {
     match f {
         sm::TimeFunction::Step => TimeFunction::Step { start: 0.0 },
         sm::TimeFunction::Ramp { duration, profile } => TimeFunction::Ramp {
@@ -147,11 +148,11 @@ where
     let pd_bodies: Vec<usize> = (0..particles.bodies.len())
         .filter(|&b| !particles.bodies[b].gas)
         .collect();
-    if pd_bodies.len() != 1 || particles.bodies.len() != 1 {
+    // Gas bodies beside it are the coupled driver's (driver::coupled), which builds them.
+    if pd_bodies.len() != 1 {
         return Err(BuildError::Unsupported(format!(
-            "scenes with {} peridynamic and {} gas bodies (this solver takes one peridynamic body)",
+            "scenes with {} peridynamic bodies (one peridynamic body per run for now)",
             pd_bodies.len(),
-            particles.bodies.len() - pd_bodies.len()
         )));
     }
     let report = &particles.bodies[pd_bodies[0]];

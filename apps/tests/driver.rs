@@ -423,3 +423,114 @@ fn the_soil_column_binary_runs_its_dynamic_cases_through_the_driver() {
         assert!(dir.join("dynamic").join(case).join("series.csv").exists());
     }
 }
+
+/// The spherical-shell scene at its coarsest case (Δ = 0.1 m: 272 solid, 280 gas particles)
+/// for 3 ms of the pressure ramp, with the series a conservation check needs.
+fn coupled_shell(edit: impl Fn(String) -> String) -> String {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let text = std::fs::read_to_string(root.join("scenes/spherical-shell.toml")).unwrap();
+    let text = text[..text.find("[[sweep]]").unwrap()]
+        .replace("end_time = 0.05", "end_time = 0.003")
+        .replace(
+            r#"quantities = ["solid_mean_stress", "gas_mean_pressure", "kinetic_energy", "strain_energy", "damping_dissipation"]"#,
+            r#"quantities = ["solid_mean_stress", "gas_mean_pressure", "external_work", "energy_balance", "linear_momentum", "time_step"]"#,
+        );
+    assert!(
+        text.contains("\"energy_balance\""),
+        "the scene's series changed"
+    );
+    edit(text)
+}
+
+/// A scene with a solid and a gas runs through the driver as the coupled solver: the gas's
+/// mean pressure follows the control's target, linear momentum stays at round-off and the
+/// energy balance (solid + gas − the control's work) closes. Measured: pressure within 9e-6
+/// of the target (the mean is set before each step; one step's compression moves it), energy
+/// drift 3.5e-8 of the work put in (the integrator's O(Δt²) error), |Σ m v| ≤ 4e-17 kg m/s.
+#[test]
+fn a_coupled_scene_runs_through_the_driver_with_its_pressure_control() {
+    let s = scene(&coupled_shell(|t| t));
+    let mut sim = build(&s);
+    let info = sim.info().clone();
+    assert_eq!((info.pd_particles, info.gas_particles), (272, 280));
+    assert!(
+        info.stages.iter().any(|x| x == "coupling"),
+        "{:?}",
+        info.stages
+    );
+    assert!(
+        info.stages
+            .iter()
+            .any(|x| x.starts_with("pressure_control"))
+    );
+    let dir = out_dir("coupled-shell");
+    let summary = driver::run(&s, &s.cases[0], sim.as_mut(), &RunOptions::new(&dir)).unwrap();
+    assert!(summary.finished && summary.steps > 100, "{summary:?}");
+    let t = pdsph_io::csv::read_table(dir.join("series.csv")).unwrap();
+    let col = |n: &str| t.column(n).unwrap();
+    let (time, dt, p) = (col("time"), col("time_step"), col("gas_mean_pressure"));
+    for i in 1..time.len() {
+        // The target at the middle of the step that ended at this row (cosine ramp, 10 ms).
+        let tm = time[i] - 0.5 * dt[i];
+        let target = 25e3 * 0.5 * (1.0 - (std::f64::consts::PI * tm / 0.01).cos());
+        assert!(
+            (p[i] / target - 1.0).abs() < 1e-4,
+            "t = {}: mean pressure {} against {target}",
+            time[i],
+            p[i]
+        );
+    }
+    let (balance, work) = (col("energy_balance"), col("external_work"));
+    let drift = balance
+        .iter()
+        .map(|b| (b - balance[0]).abs())
+        .fold(0.0, f64::max);
+    let put_in = *work.last().unwrap();
+    assert!(put_in > 1e3, "the control did work {put_in} J");
+    assert!(
+        drift < 1e-6 * put_in,
+        "energy drift {drift} J of {put_in} J"
+    );
+    for axis in ["x", "y", "z"] {
+        let m = col(&format!("linear_momentum_{axis}"));
+        assert!(m.iter().all(|v| v.abs() < 1e-12), "momentum {axis}: {m:?}");
+    }
+    assert!(
+        *col("solid_mean_stress").last().unwrap() > 0.0,
+        "the wall is in tension"
+    );
+}
+
+/// What a coupled scene must satisfy is checked with the field named.
+#[test]
+fn a_coupled_scene_names_what_it_lacks() {
+    let expect = |text: String, field: &str| {
+        let s = scene(&text);
+        let e = driver::build(&s, &s.cases[0])
+            .err()
+            .expect("refused")
+            .to_string();
+        assert!(e.contains(field), "{field}: {e}");
+    };
+    expect(
+        coupled_shell(|t| {
+            let a = t.find("[effects.coupling]").unwrap();
+            let b = a + t[a..].find("\n\n").unwrap();
+            format!("{}{}", &t[..a], &t[b..])
+        }),
+        "effects.coupling",
+    );
+    expect(
+        coupled_shell(|t| {
+            t.replace(
+                "smoothing_length_ratio = 1.5075",
+                "smoothing_length_ratio = 1.3",
+            )
+        }),
+        "bodies.gas.smoothing_length_ratio",
+    );
+    expect(
+        coupled_shell(|t| t.replacen("kernel = \"cubic_spline\"", "kernel = \"wendland_c2\"", 1)),
+        "bodies.shell.influence",
+    );
+}

@@ -128,6 +128,12 @@ where
         &self.gas
     }
 
+    /// The gas, to change between steps (e.g. its internal energy under a pressure control):
+    /// what changes is the caller's to book; the coupling sees it from the next step on.
+    pub fn gas_mut(&mut self) -> &mut GasSolver<T, D, K, E> {
+        &mut self.gas
+    }
+
     /// The zone of the last evaluation (indices: solid particles, then gas particles).
     pub fn zone(&self) -> &InterphaseZone {
         &self.zone

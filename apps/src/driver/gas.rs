@@ -21,7 +21,7 @@ use super::{NonFinite, RunError, RunInfo, Simulation, View, pad};
 use crate::pd_build::BuildError;
 use nalgebra::SVector;
 use neighbors::{Dim, DimOps, Real};
-use pdsph_io::generate::generate;
+use pdsph_io::generate::{Particles, generate};
 use pdsph_io::scene::model::{self as sm, Field, Quantity};
 use pdsph_io::scene::{Case, Pipeline, Scene};
 use pdsph_io::vtk::Frame;
@@ -40,9 +40,102 @@ where
     Dim<D>: DimOps<D>,
 {
     let s = &case.scene;
-    let unsupported = |w: String| BuildError::Unsupported(w);
     let particles = generate::<T, D>(scene, case)?;
-    let bodies: Vec<(&str, &sm::Body)> = s.bodies.iter().collect();
+    let all: Vec<usize> = (0..particles.bodies.len()).collect();
+    let parts = gas_parts(s, &particles, &all)?;
+    if let Some(name) = &parts.pressure_control {
+        return Err(BuildError::Unsupported(format!(
+            "bodies.{name}.pressure_control without a solid (it drives a gas against one)"
+        )));
+    }
+    let info = |gas_model: String, n: usize| RunInfo {
+        stages: Pipeline::of(s).labels(),
+        precision: T::NAME,
+        dimension: D,
+        pd_particles: 0,
+        bond_entries: 0,
+        material_model: "none",
+        gas_particles: n,
+        gas_model,
+    };
+    fn finish<T: Real, const D: usize, K: Kernel<T, D> + 'static>(
+        kernel: K,
+        parts: GasParts<T, D>,
+        info: RunInfo,
+    ) -> Result<Box<dyn Simulation>, BuildError>
+    where
+        Dim<D>: DimOps<D>,
+    {
+        let solver = parts.solver(kernel)?;
+        Ok(Box::new(GasSim {
+            solver,
+            meta: parts.meta,
+            info,
+        }))
+    }
+    let n = parts.gas.len();
+    let model = parts.model_name();
+    match parts.kernel_kind {
+        sm::KernelKind::CubicSpline => finish(CubicSpline, parts, info(model, n)),
+        sm::KernelKind::WendlandC2 => finish(WendlandC2, parts, info(model, n)),
+        sm::KernelKind::Gaussian => finish(Gaussian::default(), parts, info(model, n)),
+    }
+}
+
+/// The gas bodies of a scene made ready for a [`GasSolver`]: particles, configuration, EOS,
+/// programmed burn and what the views need.
+pub(super) struct GasParts<T: Real, const D: usize> {
+    pub gas: GasParticles<T, D>,
+    pub cfg: GasConfig,
+    pub burn: Option<ProgrammedBurn>,
+    pub eos: AnyEos<T>,
+    pub kernel_kind: sm::KernelKind,
+    pub meta: GasMeta<T, D>,
+    /// The body with a `pressure_control`, if any (all gas bodies share one configuration).
+    pub pressure_control: Option<String>,
+}
+
+impl<T: Real, const D: usize> GasParts<T, D>
+where
+    Dim<D>: DimOps<D>,
+{
+    /// `kernel + EOS`, as the run's banner names the gas model.
+    pub fn model_name(&self) -> String {
+        let k = match self.kernel_kind {
+            sm::KernelKind::CubicSpline => "cubic_spline",
+            sm::KernelKind::WendlandC2 => "wendland_c2",
+            sm::KernelKind::Gaussian => "gaussian",
+        };
+        format!("{k} + {}", self.eos.name())
+    }
+
+    /// The solver (moves the particles out; the rest stays for the views).
+    pub fn solver<K: Kernel<T, D>>(
+        &self,
+        kernel: K,
+    ) -> Result<GasSolver<T, D, K, AnyEos<T>>, BuildError> {
+        let gas = self.gas.clone();
+        let cfg = self.cfg.clone();
+        Ok(match &self.burn {
+            Some(b) => GasSolver::with_burn(kernel, self.eos, gas, cfg, b.clone())?,
+            None => GasSolver::new(kernel, self.eos, gas, cfg)?,
+        })
+    }
+}
+
+/// Prepares the gas bodies `gas_bodies` (indices among the scene's bodies and the generated
+/// `particles`' body reports) of scene `s`.
+pub(super) fn gas_parts<T: Real, const D: usize>(
+    s: &sm::SceneFile,
+    particles: &Particles<T, D>,
+    gas_bodies: &[usize],
+) -> Result<GasParts<T, D>, BuildError>
+where
+    Dim<D>: DimOps<D>,
+{
+    let unsupported = |w: String| BuildError::Unsupported(w);
+    let all: Vec<(&str, &sm::Body)> = s.bodies.iter().collect();
+    let bodies: Vec<(&str, &sm::Body)> = gas_bodies.iter().map(|&k| all[k]).collect();
     let first = bodies[0].1;
     if let Some((name, _)) = bodies.iter().find(|(_, b)| b.material != first.material) {
         return Err(unsupported(format!(
@@ -65,17 +158,17 @@ where
             || b.sph.kernel_correction != first.sph.kernel_correction
             || b.sph.variable_smoothing_length != first.sph.variable_smoothing_length
             || format!("{:?}", b.detonation) != format!("{:?}", first.detonation)
+            || format!("{:?}", b.pressure_control) != format!("{:?}", first.pressure_control)
     }) {
         return Err(unsupported(format!(
-            "bodies.{name}: gas bodies with different smoothing_length_ratio, sph options or \
-             detonation (one solver configuration per run)"
+            "bodies.{name}: gas bodies with different smoothing_length_ratio, sph options, \
+             detonation or pressure_control (one solver configuration per run)"
         )));
     }
-    if let Some((name, _)) = bodies.iter().find(|(_, b)| b.pressure_control.is_some()) {
-        return Err(unsupported(format!(
-            "bodies.{name}.pressure_control (it drives a gas against a solid: issue 8)"
-        )));
-    }
+    let pressure_control = first
+        .pressure_control
+        .as_ref()
+        .map(|_| bodies[0].0.to_string());
     let material = s.materials.get(&first.material).expect("validated");
     let (eos, jwl) = match material {
         sm::Material::IdealGas(g) => (AnyEos::Ideal(IdealGas::<T>::new(g.gamma)?), None),
@@ -91,13 +184,14 @@ where
     let mut body_of = Vec::new();
     let mut spacing = f64::INFINITY;
     let ratio = first.smoothing_length_ratio.unwrap_or(1.5);
-    for (k, report) in particles.bodies.iter().enumerate() {
-        let body = bodies[k].1;
+    for (j, &k) in gas_bodies.iter().enumerate() {
+        let report = &particles.bodies[k];
+        let body = bodies[j].1;
         let init = &body.initial;
         let rho = init.density.or(jwl.map(|p| p.rho0)).ok_or_else(|| {
             unsupported(format!(
                 "bodies.{}.initial.density (required for an ideal gas)",
-                bodies[k].0
+                bodies[j].0
             ))
         })?;
         let e = match (init.specific_internal_energy, init.pressure, &eos) {
@@ -113,7 +207,7 @@ where
                 None => {
                     return Err(unsupported(format!(
                         "bodies.{}.initial: an ideal gas needs pressure or specific_internal_energy",
-                        bodies[k].0
+                        bodies[j].0
                     )));
                 }
             },
@@ -251,77 +345,26 @@ where
         }
         _ => None,
     };
-    let info = |gas_model: String, n: usize| RunInfo {
-        stages: Pipeline::of(s).labels(),
-        precision: T::NAME,
-        dimension: D,
-        pd_particles: 0,
-        bond_entries: 0,
-        material_model: "none",
-        gas_particles: n,
-        gas_model,
-    };
-    let x0 = gas.x.clone();
-    let n = gas.len();
-    fn finish<T: Real, const D: usize, K: Kernel<T, D> + 'static>(
-        kernel: K,
-        eos: AnyEos<T>,
-        gas: GasParticles<T, D>,
-        cfg: GasConfig,
-        burn: Option<ProgrammedBurn>,
-        meta: GasMeta<T, D>,
-        info: RunInfo,
-    ) -> Result<Box<dyn Simulation>, BuildError>
-    where
-        Dim<D>: DimOps<D>,
-    {
-        let solver = match burn {
-            Some(b) => GasSolver::with_burn(kernel, eos, gas, cfg, b)?,
-            None => GasSolver::new(kernel, eos, gas, cfg)?,
-        };
-        Ok(Box::new(GasSim { solver, meta, info }))
-    }
     let meta = GasMeta {
         ideal: matches!(eos, AnyEos::Ideal(_)),
         e0: gas.e.iter().map(|e| e.to_f64()).collect(),
-        x0,
+        x0: gas.x.clone(),
         body_of,
         scene: s.clone(),
         support: kernel_kind.support_factor(),
     };
-    let gas_model = |k: &str| format!("{k} + {}", eos.name());
-    match kernel_kind {
-        sm::KernelKind::CubicSpline => finish(
-            CubicSpline,
-            eos,
-            gas,
-            cfg,
-            burn,
-            meta,
-            info(gas_model("cubic_spline"), n),
-        ),
-        sm::KernelKind::WendlandC2 => finish(
-            WendlandC2,
-            eos,
-            gas,
-            cfg,
-            burn,
-            meta,
-            info(gas_model("wendland_c2"), n),
-        ),
-        sm::KernelKind::Gaussian => finish(
-            Gaussian::default(),
-            eos,
-            gas,
-            cfg,
-            burn,
-            meta,
-            info(gas_model("gaussian"), n),
-        ),
-    }
+    Ok(GasParts {
+        gas,
+        cfg,
+        burn,
+        eos,
+        kernel_kind,
+        meta,
+        pressure_control,
+    })
 }
 
-struct GasMeta<T: Real, const D: usize> {
+pub(super) struct GasMeta<T: Real, const D: usize> {
     x0: Vec<SVector<T, D>>,
     /// Initial specific internal energies (J/kg), for the chemical energy released.
     e0: Vec<f64>,
@@ -341,7 +384,28 @@ where
     info: RunInfo,
 }
 
+/// A read-only view of a gas solver with what the outputs need.
+pub(super) struct GasView<'a, T: Real, const D: usize, K: Kernel<T, D>>
+where
+    Dim<D>: DimOps<D>,
+{
+    pub solver: &'a GasSolver<T, D, K, AnyEos<T>>,
+    pub meta: &'a GasMeta<T, D>,
+}
+
 impl<T: Real, const D: usize, K: Kernel<T, D>> GasSim<T, D, K>
+where
+    Dim<D>: DimOps<D>,
+{
+    fn view(&self) -> GasView<'_, T, D, K> {
+        GasView {
+            solver: &self.solver,
+            meta: &self.meta,
+        }
+    }
+}
+
+impl<T: Real, const D: usize, K: Kernel<T, D>> GasView<'_, T, D, K>
 where
     Dim<D>: DimOps<D>,
 {
@@ -393,6 +457,13 @@ where
 }
 
 impl<T: Real, const D: usize, K: Kernel<T, D>> View for GasSim<T, D, K>
+where
+    Dim<D>: DimOps<D>,
+{
+    super::delegate_view!();
+}
+
+impl<T: Real, const D: usize, K: Kernel<T, D>> View for GasView<'_, T, D, K>
 where
     Dim<D>: DimOps<D>,
 {

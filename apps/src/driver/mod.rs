@@ -21,6 +21,7 @@
 //! run with the step, time, particle and field named, after a last VTK frame (exit code 3).
 
 pub mod cases;
+pub mod coupled;
 pub mod eos;
 pub mod gas;
 pub mod output;
@@ -150,6 +151,46 @@ pub trait View {
     fn sph_list_builds(&self) -> u64;
 }
 
+/// Implements [`View`] for a type whose `view()` returns one.
+macro_rules! delegate_view {
+    () => {
+        fn dimension(&self) -> usize {
+            D
+        }
+        fn time(&self) -> f64 {
+            self.view().time()
+        }
+        fn steps(&self) -> u64 {
+            self.view().steps()
+        }
+        fn len(&self) -> usize {
+            self.view().len()
+        }
+        fn reference(&self) -> Vec<[f64; 3]> {
+            self.view().reference()
+        }
+        fn frame(&self, fields: &[Field]) -> Result<Frame, RunError> {
+            self.view().frame(fields)
+        }
+        fn field(&self, field: Field) -> Result<Vec<f64>, RunError> {
+            self.view().field(field)
+        }
+        fn quantity(&self, q: &Quantity) -> Result<Vec<f64>, RunError> {
+            self.view().quantity(q)
+        }
+        fn non_finite(&self) -> Option<NonFinite> {
+            self.view().non_finite()
+        }
+        fn energy_balance(&self) -> (f64, f64) {
+            self.view().energy_balance()
+        }
+        fn sph_list_builds(&self) -> u64 {
+            self.view().sph_list_builds()
+        }
+    };
+}
+pub(crate) use delegate_view;
+
 /// A simulation built from a scene case.
 pub trait Simulation: View {
     /// What was built.
@@ -210,9 +251,10 @@ where
         )),
         (_, 0) => pd::build::<T, D>(scene, case),
         (0, _) => gas::build::<T, D>(scene, case),
-        _ => Err(BuildError::Unsupported(
-            "scenes with both solids and gases (the PD–SPH coupling of issue 8)".into(),
+        _ if D == 1 => Err(BuildError::Unsupported(
+            "peridynamic bodies in 1D (dimension 2 or 3)".into(),
         )),
+        _ => coupled::build::<T, D>(scene, case),
     }
 }
 

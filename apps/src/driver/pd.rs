@@ -45,18 +45,9 @@ where
             gas_particles: 0,
             gas_model: "none".into(),
         };
-        let body_of = case
-            .index
-            .iter()
-            .map(|&i| case.particles.body[i as usize])
-            .collect();
         Ok(Box::new(PdSim {
             solver,
-            meta: Meta {
-                scene: s.clone(),
-                sets: case.sets.clone(),
-                body_of,
-            },
+            meta: Meta::of(case),
             info,
             static_steps: 0,
             vote: None,
@@ -65,10 +56,30 @@ where
 }
 
 /// What the views need besides the solver.
-struct Meta {
+pub(super) struct Meta {
     scene: sm::SceneFile,
     sets: std::collections::HashMap<String, Vec<u32>>,
     body_of: Vec<u32>,
+}
+
+impl Meta {
+    /// The scene of the case.
+    pub(super) fn scene(&self) -> &sm::SceneFile {
+        &self.scene
+    }
+
+    /// The views' data of a built case.
+    pub(super) fn of<T: Real, const D: usize>(case: &PdCase<T, D>) -> Self {
+        Self {
+            scene: case.scene.clone(),
+            sets: case.sets.clone(),
+            body_of: case
+                .index
+                .iter()
+                .map(|&i| case.particles.body[i as usize])
+                .collect(),
+        }
+    }
 }
 
 struct PdSim<T: Real, const D: usize, M: ConstitutiveModel<T, D>>
@@ -86,15 +97,15 @@ where
 }
 
 /// A read-only view of the solver; `displacement` overrides the solver's (ADR trial states).
-struct PdView<'a, T: Real, const D: usize, M: ConstitutiveModel<T, D>>
+pub(super) struct PdView<'a, T: Real, const D: usize, M: ConstitutiveModel<T, D>>
 where
     Dim<D>: DimOps<D>,
 {
-    solver: &'a PdSolver<T, D, M>,
-    meta: &'a Meta,
-    displacement: Option<&'a [SVector<T, D>]>,
+    pub solver: &'a PdSolver<T, D, M>,
+    pub meta: &'a Meta,
+    pub displacement: Option<&'a [SVector<T, D>]>,
     /// ADR pseudo-steps so far (reported as the step count while relaxing).
-    iteration: Option<u64>,
+    pub iteration: Option<u64>,
 }
 
 impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> PdView<'_, T, D, M>
@@ -352,49 +363,11 @@ where
     }
 }
 
-macro_rules! delegate_view {
-    () => {
-        fn dimension(&self) -> usize {
-            D
-        }
-        fn time(&self) -> f64 {
-            self.view().time()
-        }
-        fn steps(&self) -> u64 {
-            self.view().steps()
-        }
-        fn len(&self) -> usize {
-            self.view().len()
-        }
-        fn reference(&self) -> Vec<[f64; 3]> {
-            self.view().reference()
-        }
-        fn frame(&self, fields: &[Field]) -> Result<Frame, RunError> {
-            self.view().frame(fields)
-        }
-        fn field(&self, field: Field) -> Result<Vec<f64>, RunError> {
-            self.view().field(field)
-        }
-        fn quantity(&self, q: &Quantity) -> Result<Vec<f64>, RunError> {
-            self.view().quantity(q)
-        }
-        fn non_finite(&self) -> Option<NonFinite> {
-            self.view().non_finite()
-        }
-        fn energy_balance(&self) -> (f64, f64) {
-            self.view().energy_balance()
-        }
-        fn sph_list_builds(&self) -> u64 {
-            0
-        }
-    };
-}
-
 impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> View for PdSim<T, D, M>
 where
     Dim<D>: DimOps<D>,
 {
-    delegate_view!();
+    super::delegate_view!();
 }
 
 impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> Simulation for PdSim<T, D, M>

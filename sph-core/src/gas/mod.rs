@@ -699,6 +699,13 @@ where
         &self.state
     }
 
+    /// The specific internal energies, to change between steps (a pressure control drives a
+    /// gas this way). What is added is an energy source outside the solver's budget: the
+    /// caller books it. Pressures follow at the next evaluation.
+    pub fn internal_energy_mut(&mut self) -> &mut [T] {
+        &mut self.state.e
+    }
+
     /// Pressures at the last evaluation (burn fraction applied).
     pub fn pressure(&self) -> &[T] {
         &self.p
