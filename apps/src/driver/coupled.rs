@@ -533,10 +533,25 @@ where
         let time = &self.pd_meta_scene().time;
         let (fixed, cfl) = (time.dt, time.cfl);
         if let Some(dt) = fixed {
-            self.solver
-                .pd()
-                .check_time_step(T::c(dt))
-                .map_err(RunError::from)?;
+            // The scene's fixed step, checked against both species as the scene's
+            // `unstable_dt` policy says.
+            let policy = match &self.pd_meta_scene().solver {
+                sm::Solver::Explicit(e) => e.unstable_dt,
+                _ => sm::UnstableDt::Error,
+            };
+            let gas = self.solver.gas().stable_dt();
+            let problem = match self.solver.pd().check_time_step(T::c(dt)) {
+                Err(e) => Some(e.to_string()),
+                Ok(_) if dt > gas => Some(format!(
+                    "time step {dt:e} s exceeds the gas's stable time step {gas:e} s"
+                )),
+                Ok(_) => None,
+            };
+            match (problem, policy) {
+                (None, _) => {}
+                (Some(p), sm::UnstableDt::Error) => return Err(RunError::Solver(p)),
+                (Some(p), sm::UnstableDt::Warn) => eprintln!("pdsph: warning: {p}"),
+            }
             return Ok(vec![("coupled", dt)]);
         }
         let vote = match self.vote {
