@@ -127,14 +127,15 @@ fn axis_of(normal: &[f64], what: &str) -> Result<(usize, f64), BuildError> {
     Ok((k, normal[k].signum()))
 }
 
-fn applies(list: &Option<Vec<String>>, body: &str) -> bool {
+/// Whether an effect or boundary listing `list` (none: all bodies) applies to `body`.
+pub(crate) fn applies(list: &Option<Vec<String>>, body: &str) -> bool {
     list.as_ref().is_none_or(|l| l.iter().any(|b| b == body))
 }
 
 /// Builds the peridynamic solver of `case` and runs `job` with it.
 ///
-/// The scene must have exactly one peridynamic body and no gas (the coupled solver of the
-/// coupling issue takes mixed scenes).
+/// The scene must have exactly one peridynamic body; gas bodies beside it are left to the
+/// job (the coupled driver stage builds them).
 pub fn run_pd<T: Real, const D: usize, J: PdJob<T, D>>(
     scene: &Scene,
     case: &Case,

@@ -69,7 +69,7 @@ pub enum PdError {
     },
     /// A quasi-static load step failed even after it was halved `cutbacks` times.
     #[error(
-        "the load step to t = {time:e} s (length {step:e} s) failed after {cutbacks} cutbacks: {source}"
+        "the load step to t = {time:e} s (length {step:e} s) failed after {cutbacks} cutbacks: {cause}"
     )]
     LoadStep {
         /// The time the step was to reach (s).
@@ -78,8 +78,8 @@ pub enum PdError {
         step: f64,
         /// How many times it was halved.
         cutbacks: usize,
-        /// Why its last attempt failed.
-        source: Box<PdError>,
+        /// Why its last attempt failed (printed in the message, so not an error `source`).
+        cause: Box<PdError>,
     },
     /// The neighbour search rejected its input.
     #[error(transparent)]

@@ -601,7 +601,9 @@ fn yield_part(cli: &Cli) -> Result<(), Error> {
     );
     let cases = vec![("yield".to_string(), scene.cases[0].clone())];
     // A solve that fails past the limit load still leaves its series: the peak reached is
-    // reported from it, with the failure, and the part fails.
+    // reported from it, with the failure, and the part fails. (A series of an earlier run is
+    // removed first, so that a run that fails to start reports nothing.)
+    let _ = std::fs::remove_file(cli.out.join("yield").join("series.csv"));
     let outcome = run_listed(scene, &cases, &cli.out, cli.threads, "soil-column", |r| {
         Ok(r.summary.wall_s)
     });
@@ -617,7 +619,7 @@ fn yield_part(cli: &Cli) -> Result<(), Error> {
         column("reaction_force.top_z"),
     ) {
         (Ok(t), Ok(u), Ok(f)) => (t, u, f),
-        _ => return Err(failure.map_or("yield: no series".into(), |e| e.to_string().into())),
+        _ => return Err(failure.map_or("yield: no series".into(), |e| Box::new(e) as Error)),
     };
     let r = YieldResult {
         history: (0..t.len()).map(|i| (t[i], -u[i], -f[i])).collect(),
@@ -689,7 +691,7 @@ fn yield_part(cli: &Cli) -> Result<(), Error> {
         None => Ok(()),
         Some(e) => {
             println!("  the solve stopped at t = {reached} s (the load above is the peak reached)");
-            Err(e.to_string().into())
+            Err(Box::new(e))
         }
     }
 }

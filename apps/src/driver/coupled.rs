@@ -181,10 +181,7 @@ where
             Some(name) => {
                 let body = s.bodies.get(name).expect("named by gas_parts");
                 let gamma = match parts.eos {
-                    AnyEos::Ideal(_) => match s.materials.get(&body.material) {
-                        Some(sm::Material::IdealGas(g)) => g.gamma,
-                        _ => unreachable!("an ideal-gas EOS comes from an ideal_gas material"),
-                    },
+                    AnyEos::Ideal(g) => g.gamma().to_f64(),
                     AnyEos::Jwl(_) => {
                         return Err(BuildError::Unsupported(format!(
                             "bodies.{name}.pressure_control of a JWL gas (ideal gas only)"
@@ -459,7 +456,11 @@ where
                 vec![a[0].max(b[0])]
             }
             Quantity::EnergyBalance => vec![self.sim.solver.energies().total() - work],
-            Quantity::ExternalWork => vec![self.pd.quantity(q)?[0] + work],
+            // The solid's loads and constraints (its external work less the gas's, which is
+            // internal to the coupled system) and the pressure control's.
+            Quantity::ExternalWork => {
+                vec![self.pd.quantity(q)?[0] - self.sim.solver.energies().coupling_work + work]
+            }
             Quantity::TimeStep => vec![self.sim.last_dt],
             Quantity::InternalEnergy
             | Quantity::ChemicalEnergy
@@ -530,43 +531,37 @@ where
         false
     }
     fn stable_dt(&mut self) -> Result<Vec<(&'static str, f64)>, RunError> {
-        let time = &self.pd_meta_scene().time;
-        let (fixed, cfl) = (time.dt, time.cfl);
-        if let Some(dt) = fixed {
-            // The scene's fixed step, checked against both species as the scene's
-            // `unstable_dt` policy says.
-            let policy = match &self.pd_meta_scene().solver {
-                sm::Solver::Explicit(e) => e.unstable_dt,
-                _ => sm::UnstableDt::Error,
-            };
-            let gas = self.solver.gas().stable_dt();
-            let problem = match self.solver.pd().check_time_step(T::c(dt)) {
-                Err(e) => Some(e.to_string()),
-                Ok(_) if dt > gas => Some(format!(
-                    "time step {dt:e} s exceeds the gas's stable time step {gas:e} s"
-                )),
-                Ok(_) => None,
-            };
-            match (problem, policy) {
-                (None, _) => {}
-                (Some(p), sm::UnstableDt::Error) => return Err(RunError::Solver(p)),
-                (Some(p), sm::UnstableDt::Warn) => eprintln!("pdsph: warning: {p}"),
-            }
-            return Ok(vec![("coupled", dt)]);
-        }
+        // The solid's vote, found once (as for a solid alone): the scene's fixed step checked
+        // against it as `unstable_dt` says, or the CFL fraction of 2/ω_max.
         let vote = match self.vote {
             Some(v) => v,
             None => {
-                let eig = self.solver.pd().largest_eigenvalue(1e-6)?;
-                let v = cfl.unwrap_or(0.9) * eig.critical_time_step;
+                let scene = self.pd_meta.scene();
+                let v = match (scene.time.dt, scene.time.cfl) {
+                    (Some(dt), _) => {
+                        let policy = match &scene.solver {
+                            sm::Solver::Explicit(e) => e.unstable_dt,
+                            _ => sm::UnstableDt::Error,
+                        };
+                        match (self.solver.pd().check_time_step(T::c(dt)), policy) {
+                            (Ok(_), _) => {}
+                            (Err(e), sm::UnstableDt::Error) => return Err(e.into()),
+                            (Err(e), sm::UnstableDt::Warn) => eprintln!("pdsph: warning: {e}"),
+                        }
+                        dt
+                    }
+                    (None, cfl) => {
+                        let eig = self.solver.pd().largest_eigenvalue(1e-6)?;
+                        cfl.unwrap_or(0.9) * eig.critical_time_step
+                    }
+                };
                 self.vote = Some(v);
                 v
             }
         };
-        Ok(vec![
-            ("peridynamics", vote),
-            ("sph", self.solver.gas().stable_dt()),
-        ])
+        // The gas's vote (its fixed step when the scene gives one, as for a gas alone).
+        let gas = super::gas::gas_vote(self.solver.gas_mut())?;
+        Ok(vec![("peridynamics", vote), ("sph", gas)])
     }
     fn step(&mut self, dt: f64) -> Result<(), RunError> {
         let t_mid = self.solver.time() + 0.5 * dt;
@@ -603,14 +598,5 @@ where
         Err(RunError::Unsupported(
             "checkpoints of coupled runs (the coupling forces are not in the snapshot yet)".into(),
         ))
-    }
-}
-
-impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>, K: Kernel<T, D>> CoupledSim<T, D, M, K>
-where
-    Dim<D>: DimOps<D>,
-{
-    fn pd_meta_scene(&self) -> &sm::SceneFile {
-        self.pd_meta.scene()
     }
 }

@@ -18,7 +18,7 @@
 
 use super::eos::AnyEos;
 use super::{NonFinite, RunError, RunInfo, Simulation, View, pad};
-use crate::pd_build::BuildError;
+use crate::pd_build::{BuildError, applies};
 use nalgebra::SVector;
 use neighbors::{Dim, DimOps, Real};
 use pdsph_io::generate::{Particles, generate};
@@ -109,7 +109,7 @@ where
         format!("{k} + {}", self.eos.name())
     }
 
-    /// The solver (moves the particles out; the rest stays for the views).
+    /// The solver, on a copy of the particles (the rest stays for the views).
     pub fn solver<K: Kernel<T, D>>(
         &self,
         kernel: K,
@@ -281,6 +281,11 @@ where
     }
     let mut boundaries = vec![Boundary::Free; D];
     for (name, w) in s.walls.iter() {
+        // A wall listed for other bodies only (e.g. the solid of a coupled scene) is not the
+        // gas's.
+        if !bodies.iter().any(|(b, _)| applies(&w.bodies, b)) {
+            continue;
+        }
         let sm::WallShape::Plane { point, normal } = &w.shape else {
             return Err(unsupported(format!(
                 "walls.{name}: cylindrical walls for gases"
@@ -373,6 +378,24 @@ pub(super) struct GasMeta<T: Real, const D: usize> {
     body_of: Vec<u32>,
     scene: sm::SceneFile,
     support: f64,
+}
+
+/// The gas's stable-step vote; a collapsing step (how a gas instability shows) is a blow-up.
+pub(super) fn gas_vote<T: Real, const D: usize, K: Kernel<T, D>>(
+    solver: &mut GasSolver<T, D, K, AnyEos<T>>,
+) -> Result<f64, RunError>
+where
+    Dim<D>: DimOps<D>,
+{
+    match solver.next_dt() {
+        Ok(dt) => Ok(dt),
+        Err(e @ sph_core::SphError::TimeStepCollapse { .. }) => Err(RunError::BlowUp {
+            step: solver.steps(),
+            time: solver.time(),
+            what: e.to_string(),
+        }),
+        Err(e) => Err(e.into()),
+    }
 }
 
 struct GasSim<T: Real, const D: usize, K: Kernel<T, D>>
@@ -632,16 +655,7 @@ where
         false
     }
     fn stable_dt(&mut self) -> Result<Vec<(&'static str, f64)>, RunError> {
-        match self.solver.next_dt() {
-            Ok(dt) => Ok(vec![("sph", dt)]),
-            // A collapsing step is how a gas instability shows: a blow-up.
-            Err(e @ sph_core::SphError::TimeStepCollapse { .. }) => Err(RunError::BlowUp {
-                step: self.solver.steps(),
-                time: self.solver.time(),
-                what: e.to_string(),
-            }),
-            Err(e) => Err(e.into()),
-        }
+        Ok(vec![("sph", gas_vote(&mut self.solver)?)])
     }
     fn step(&mut self, dt: f64) -> Result<(), RunError> {
         match self.solver.step_with(dt) {

@@ -458,7 +458,8 @@ where
             }
             sm::Solver::QuasiStatic(o) => {
                 let opts = quasi_static_options(o);
-                // The load increments count as the steps of a Newton–Krylov solve.
+                // The committed load steps (increments and their cutback halves) count as
+                // the steps of a Newton–Krylov solve.
                 let mut increment = 0u64;
                 let r = self.solver.solve_quasi_static(&opts, end_time, |s| {
                     increment += 1;

@@ -354,7 +354,9 @@ where
                         observe(self);
                     }
                     Err(e) => {
-                        // Nothing was committed: back to the start of the step.
+                        // Nothing was committed: back to the start of the step (the loads
+                        // there; the coupling-force history it also resets is not used by a
+                        // static solve).
                         self.time = t_start;
                         self.update_body_force();
                         let recoverable = matches!(
@@ -369,7 +371,7 @@ where
                                     time: target,
                                     step: target - t_start,
                                     cutbacks: depth,
-                                    source: Box::new(e),
+                                    cause: Box::new(e),
                                 }
                             } else {
                                 e
@@ -417,12 +419,16 @@ where
         loop {
             if let Err(e) = self.trial_residual_with(u, T::one(), r, buf) {
                 return Err(if unconverged_solve {
+                    let hint = if self.stabilization_modulus() > T::zero() {
+                        ""
+                    } else {
+                        "; an indefinite tangent is the usual cause, such as zero-energy \
+                         modes under compression, which zero-energy-mode control removes"
+                    };
                     PdError::LinearSolver {
                         what: format!(
                             "the step of an unconverged {} solve made a trial state \
-                             inadmissible ({e}); an indefinite tangent is the usual cause, \
-                             such as zero-energy modes under compression, which \
-                             zero-energy-mode control removes",
+                             inadmissible ({e}){hint}",
                             report.method
                         ),
                     }
