@@ -531,34 +531,12 @@ where
         false
     }
     fn stable_dt(&mut self) -> Result<Vec<(&'static str, f64)>, RunError> {
-        // The solid's vote, found once (as for a solid alone): the scene's fixed step checked
-        // against it as `unstable_dt` says, or the CFL fraction of 2/ω_max.
+        // The solid's vote, found once (as for a solid alone).
         let vote = match self.vote {
             Some(v) => v,
-            None => {
-                let scene = self.pd_meta.scene();
-                let v = match (scene.time.dt, scene.time.cfl) {
-                    (Some(dt), _) => {
-                        let policy = match &scene.solver {
-                            sm::Solver::Explicit(e) => e.unstable_dt,
-                            _ => sm::UnstableDt::Error,
-                        };
-                        match (self.solver.pd().check_time_step(T::c(dt)), policy) {
-                            (Ok(_), _) => {}
-                            (Err(e), sm::UnstableDt::Error) => return Err(e.into()),
-                            (Err(e), sm::UnstableDt::Warn) => eprintln!("pdsph: warning: {e}"),
-                        }
-                        dt
-                    }
-                    (None, cfl) => {
-                        let eig = self.solver.pd().largest_eigenvalue(1e-6)?;
-                        cfl.unwrap_or(0.9) * eig.critical_time_step
-                    }
-                };
-                self.vote = Some(v);
-                v
-            }
+            None => super::pd::solid_vote(self.solver.pd(), self.pd_meta.scene())?,
         };
+        self.vote = Some(vote);
         // The gas's vote (its fixed step when the scene gives one, as for a gas alone).
         let gas = super::gas::gas_vote(self.solver.gas_mut())?;
         Ok(vec![("peridynamics", vote), ("sph", gas)])
@@ -569,16 +547,9 @@ where
         if let Some(c) = &mut self.control {
             c.work += added;
         }
-        let step = self.solver.steps();
         let time = self.solver.time();
         self.solver.step(dt).map_err(|e| match e {
-            coupling::CouplingError::Pd(pd_core::PdError::Material {
-                particle, source, ..
-            }) => RunError::BlowUp {
-                step,
-                time,
-                what: format!("material update of particle {particle} failed: {source}"),
-            },
+            coupling::CouplingError::Pd(e) => super::pd::solid_failure(e, time),
             e => RunError::Solver(e.to_string()),
         })?;
         self.last_dt = dt;

@@ -96,6 +96,50 @@ where
     vote: Option<f64>,
 }
 
+/// The solid's stable-step vote: the scene's fixed Δt checked against the body's stable step as
+/// `unstable_dt` says, or the CFL fraction (default 0.9) of 2/ω_max from the Krylov–Schur
+/// estimate. Costly (an eigenvalue estimate): callers find it once.
+pub(super) fn solid_vote<T: Real, const D: usize, M: ConstitutiveModel<T, D>>(
+    solver: &PdSolver<T, D, M>,
+    scene: &sm::SceneFile,
+) -> Result<f64, RunError>
+where
+    Dim<D>: DimOps<D>,
+{
+    Ok(match (scene.time.dt, scene.time.cfl) {
+        (Some(dt), _) => {
+            let policy = match &scene.solver {
+                sm::Solver::Explicit(e) => e.unstable_dt,
+                _ => sm::UnstableDt::Error,
+            };
+            match (solver.check_time_step(T::c(dt)), policy) {
+                (Ok(_), _) => {}
+                (Err(e), sm::UnstableDt::Error) => return Err(e.into()),
+                (Err(e), sm::UnstableDt::Warn) => eprintln!("pdsph: warning: {e}"),
+            }
+            dt
+        }
+        (None, cfl) => cfl.unwrap_or(0.9) * solver.largest_eigenvalue(1e-6)?.critical_time_step,
+    })
+}
+
+/// A failed explicit step of the solid at `time` as the driver reports it: a particle turned
+/// inside out (det F ≤ 0) is how an instability often shows first in a solid, so a blow-up.
+pub(super) fn solid_failure(e: pd_core::PdError, time: f64) -> RunError {
+    match e {
+        pd_core::PdError::Material {
+            particle,
+            step,
+            source,
+        } => RunError::BlowUp {
+            step,
+            time,
+            what: format!("material update of particle {particle} failed: {source}"),
+        },
+        e => e.into(),
+    }
+}
+
 /// A read-only view of the solver; `displacement` overrides the solver's (ADR trial states).
 pub(super) struct PdView<'a, T: Real, const D: usize, M: ConstitutiveModel<T, D>>
 where
@@ -381,47 +425,18 @@ where
         !matches!(self.meta.scene.solver, sm::Solver::Explicit(_))
     }
     fn stable_dt(&mut self) -> Result<Vec<(&'static str, f64)>, RunError> {
-        if let Some(v) = self.vote {
-            return Ok(vec![("peridynamics", v)]);
-        }
-        let time = &self.meta.scene.time;
-        let vote = match (time.dt, time.cfl) {
-            (Some(dt), _) => {
-                let policy = match &self.meta.scene.solver {
-                    sm::Solver::Explicit(e) => e.unstable_dt,
-                    _ => sm::UnstableDt::Error,
-                };
-                match (self.solver.check_time_step(T::c(dt)), policy) {
-                    (Ok(_), _) => {}
-                    (Err(e), sm::UnstableDt::Error) => return Err(e.into()),
-                    (Err(e), sm::UnstableDt::Warn) => eprintln!("pdsph: warning: {e}"),
-                }
-                dt
-            }
-            (None, cfl) => {
-                let eig = self.solver.largest_eigenvalue(1e-6)?;
-                cfl.unwrap_or(0.9) * eig.critical_time_step
-            }
+        let vote = match self.vote {
+            Some(v) => v,
+            None => solid_vote(&self.solver, &self.meta.scene)?,
         };
         self.vote = Some(vote);
         Ok(vec![("peridynamics", vote)])
     }
     fn step(&mut self, dt: f64) -> Result<(), RunError> {
-        match self.solver.step(T::c(dt)) {
-            Ok(()) => Ok(()),
-            // A particle turned inside out (det F ≤ 0) is how an instability often shows
-            // first in a solid: a blow-up, reported as such.
-            Err(pd_core::PdError::Material {
-                particle,
-                step,
-                source,
-            }) => Err(RunError::BlowUp {
-                step,
-                time: self.solver.time(),
-                what: format!("material update of particle {particle} failed: {source}"),
-            }),
-            Err(e) => Err(e.into()),
-        }
+        let time = self.solver.time();
+        self.solver
+            .step(T::c(dt))
+            .map_err(|e| solid_failure(e, time))
     }
     fn solve_static(
         &mut self,
