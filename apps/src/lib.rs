@@ -10,6 +10,9 @@
 //!   with the exact solution for the ideal gas (Sod by default), at several resolutions.
 //! - [`tnt_slab`]: the 1D TNT slab after Liu & Liu: constant-volume detonation and a programmed
 //!   burn, with probe pressure histories against the CJ pressure.
+//! - [`soil_column`]: what the soil column of Sec. 5.1 reads from a finished driver case.
+//! - [`sweep`]: `pdsph sweep`, a verification case over a grid of choices: error, wall time and
+//!   peak memory per run, the Pareto front, the accuracy–cost report.
 //! - [`gas_ball`]: a 3D sphere of TNT products expanding into vacuum (JWL and ideal gas):
 //!   energy and momentum conservation and the sphericity of the front.
 #![warn(missing_docs)]
@@ -20,4 +23,6 @@ pub mod driver;
 pub mod gas_ball;
 pub mod pd_build;
 pub mod shock_tube;
+pub mod soil_column;
+pub mod sweep;
 pub mod tnt_slab;

@@ -97,6 +97,25 @@ const PALETTE: [RGBColor; 6] = [
 
 /// Draws `plot` into an RGB buffer of `size` pixels.
 pub fn render(plot: &LinePlot, size: (u32, u32)) -> Result<Vec<u8>, PlotError> {
+    render_scaled(plot, size, false)
+}
+
+/// Draws `plot` on log–log axes: the points are drawn at (log₁₀ x, log₁₀ y) and the ticks
+/// labelled with the values (points with x ≤ 0 or y ≤ 0 are skipped).
+pub fn render_log_log(plot: &LinePlot, size: (u32, u32)) -> Result<Vec<u8>, PlotError> {
+    let mut logs = plot.clone();
+    for s in &mut logs.series {
+        s.points = s
+            .points
+            .iter()
+            .filter(|(x, y)| *x > 0.0 && *y > 0.0)
+            .map(|(x, y)| (x.log10(), y.log10()))
+            .collect();
+    }
+    render_scaled(&logs, size, true)
+}
+
+fn render_scaled(plot: &LinePlot, size: (u32, u32), log: bool) -> Result<Vec<u8>, PlotError> {
     let draw = |e: String| PlotError::Draw {
         title: plot.title.clone(),
         message: e,
@@ -147,8 +166,8 @@ pub fn render(plot: &LinePlot, size: (u32, u32)) -> Result<Vec<u8>, PlotError> {
             .y_desc(&plot.y_label)
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
-            .x_label_formatter(&|v| tick(*v, x1 - x0))
-            .y_label_formatter(&|v| tick(*v, y1 - y0))
+            .x_label_formatter(&|v| if log { log_tick(*v) } else { tick(*v, x1 - x0) })
+            .y_label_formatter(&|v| if log { log_tick(*v) } else { tick(*v, y1 - y0) })
             .draw()
             .map_err(|e| draw(e.to_string()))?;
         for (k, s) in plot.series.iter().enumerate() {
@@ -197,6 +216,11 @@ fn tick(v: f64, span: f64) -> String {
     }
 }
 
+/// The label of a tick at log₁₀ value `v`: the value itself, e.g. `3.2e-3`.
+fn log_tick(v: f64) -> String {
+    format!("{:.1e}", 10f64.powf(v))
+}
+
 /// Renders `plot` and writes it as a PNG with the provenance in `tEXt` chunks.
 pub fn write_png(
     path: impl AsRef<Path>,
@@ -204,8 +228,32 @@ pub fn write_png(
     provenance: &Provenance,
     size: (u32, u32),
 ) -> Result<(), PlotError> {
-    let path = path.as_ref();
-    let buf = render(plot, size)?;
+    write_rendered(path.as_ref(), plot, provenance, size, render(plot, size)?)
+}
+
+/// [`write_png`] on log–log axes ([`render_log_log`]).
+pub fn write_png_log_log(
+    path: impl AsRef<Path>,
+    plot: &LinePlot,
+    provenance: &Provenance,
+    size: (u32, u32),
+) -> Result<(), PlotError> {
+    write_rendered(
+        path.as_ref(),
+        plot,
+        provenance,
+        size,
+        render_log_log(plot, size)?,
+    )
+}
+
+fn write_rendered(
+    path: &Path,
+    plot: &LinePlot,
+    provenance: &Provenance,
+    size: (u32, u32),
+    buf: Vec<u8>,
+) -> Result<(), PlotError> {
     let io = |e: String| PlotError::Io {
         path: path.to_path_buf(),
         message: e,

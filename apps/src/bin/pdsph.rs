@@ -13,6 +13,12 @@
 //!   (`scenes/default.toml`: an elastic soil column under a step load, under a minute). Exit
 //!   codes: 0 done, 1 solver or output failure, 2 invalid scene, 3 blow-up (NaN or energy jump;
 //!   the last frame is in `DIR/blowup.pvd`).
+//! - `pdsph sweep SWEEP-FILE… [--out DIR] [--report FILE] [--threads N] [--check]` runs each
+//!   sweep's verification over its grid of choices and writes, per sweep, `DIR/<sweep>.csv`
+//!   (`case,<choices>,error,wall_s,peak_mib`) and `DIR/<sweep>.png` (error against wall time,
+//!   log–log, Pareto front), and with `--report` the accuracy–cost report (see
+//!   [`pdsph_apps::sweep`]). Exit codes: 0 done (failed runs are results, reported), 1 output
+//!   failure or every run of a sweep failed, 2 invalid sweep file or point scene.
 //! - `pdsph effects` lists the effects a scene can switch on and their parameters.
 
 use clap::{Parser, Subcommand};
@@ -74,6 +80,25 @@ enum Command {
     },
     /// List the effects a scene can switch on, with their parameters.
     Effects,
+    /// Run verification cases over grids of choices: error, wall time and peak memory per run
+    /// (`sweeps/*.toml`; see `pdsph_apps::sweep`).
+    Sweep {
+        /// Sweep files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Output folder: a sub-folder of runs per sweep, `<sweep>.csv`, `<sweep>.png`.
+        #[arg(long, default_value = "out/sweep")]
+        out: PathBuf,
+        /// Also write the accuracy–cost report (Markdown) here, with its plots and tables.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Worker threads where the sweep does not set them (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Validate every point's scene and list the points; run nothing.
+        #[arg(long)]
+        check: bool,
+    },
 }
 
 fn main() -> ExitCode {
@@ -101,11 +126,83 @@ fn main() -> ExitCode {
             threads,
         } => generate_cmd(&scene, case.as_deref(), out, threads),
         Command::Run { scene, case, args } => run(scene.as_deref(), case.as_deref(), args),
+        Command::Sweep {
+            files,
+            out,
+            report,
+            threads,
+            check,
+        } => sweep_cmd(&files, &out, report.as_deref(), threads, check),
         Command::Effects => {
             print!("{}", EFFECTS);
             ExitCode::SUCCESS
         }
     }
+}
+
+fn sweep_cmd(
+    files: &[PathBuf],
+    out: &Path,
+    report: Option<&Path>,
+    threads: Option<usize>,
+    check: bool,
+) -> ExitCode {
+    use pdsph_apps::sweep::{Sweep, SweepError, run, write_outputs, write_report};
+    let fail = |e: SweepError| {
+        eprintln!("pdsph sweep: {e}");
+        ExitCode::from(e.exit_code())
+    };
+    if threads == Some(0) {
+        eprintln!("pdsph sweep: --threads 0: expected at least 1");
+        return ExitCode::from(2);
+    }
+    let mut sweeps = Vec::new();
+    for f in files {
+        match Sweep::load(f).and_then(|s| s.check().map(|_| s)) {
+            Ok(s) => sweeps.push(s),
+            Err(e) => return fail(e),
+        }
+    }
+    if check {
+        for s in &sweeps {
+            println!("{}: {} points", s.file.display(), s.points.len());
+            for p in &s.points {
+                println!("  {}", p.label);
+            }
+        }
+        return ExitCode::SUCCESS;
+    }
+    let mut done = Vec::new();
+    for s in sweeps {
+        let r = match run(s, out, threads) {
+            Ok(r) => r,
+            Err(e) => return fail(e),
+        };
+        match write_outputs(&r, out) {
+            Ok((csv, png)) => println!("wrote {} and {}", csv.display(), png.display()),
+            Err(e) => return fail(e),
+        }
+        done.push(r);
+    }
+    if let Some(path) = report {
+        let mut command = String::from("cargo run --release -p pdsph-apps --bin pdsph -- sweep");
+        for f in files {
+            command.push_str(&format!(" {}", f.display()));
+        }
+        command.push_str(&format!(
+            " --out {} --report {}",
+            out.display(),
+            path.display()
+        ));
+        if let Some(t) = threads {
+            command.push_str(&format!(" --threads {t}"));
+        }
+        if let Err(e) = write_report(path, &done, out, &command) {
+            return fail(e);
+        }
+        println!("wrote {}", path.display());
+    }
+    ExitCode::SUCCESS
 }
 
 fn report_error(e: &SceneError) {

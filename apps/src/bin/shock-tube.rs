@@ -11,17 +11,13 @@
 //! a blow-up.
 
 use clap::Parser;
-use pdsph_apps::common::EosChoice;
-use pdsph_apps::driver::RunError;
-use pdsph_apps::driver::cases::{CaseRun, run_listed};
+use pdsph_apps::driver::cases::run_listed;
 use pdsph_apps::shock_tube::{
-    ExactComparison, ProfilePoint, ShockTubeConfig, ShockTubeRun, compare, observed_orders,
+    ExactComparison, ShockTubeRun, observed_orders, problem, scaled, verify,
 };
 use pdsph_io::csv::SeriesWriter;
 use pdsph_io::provenance::Provenance;
-use pdsph_io::scene::model::{Field, Geometry, KernelKind, Material};
 use pdsph_io::scene::{Case, Pipeline, Scene};
-use sph_core::riemann::Primitive;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -43,120 +39,6 @@ struct Cli {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
-}
-
-/// The Riemann problem of a two-body 1D scene, as the exact solver needs it.
-fn problem(case: &Case) -> Result<(ShockTubeConfig, usize), String> {
-    let s = &case.scene;
-    if s.dimension != 1 || s.bodies.len() != 2 {
-        return Err("shock-tube expects a 1D scene with two gas bodies".into());
-    }
-    let mut sides = Vec::new();
-    let mut n0 = 0;
-    for (name, b) in s.bodies.iter() {
-        let Geometry::Box { min, max } = &b.geometry else {
-            return Err(format!("bodies.{name}: shock-tube expects box geometries"));
-        };
-        let spacing = b
-            .spacing
-            .or(s.lattice.spacing)
-            .ok_or("no lattice spacing")?;
-        n0 += ((max[0] - min[0]) / spacing).round() as usize;
-        let Some(Material::IdealGas(g)) = s.materials.get(&b.material) else {
-            return Err(format!(
-                "bodies.{name}: the exact comparison needs an ideal gas"
-            ));
-        };
-        let rho = b
-            .initial
-            .density
-            .ok_or(format!("bodies.{name}.initial.density"))?;
-        let p = match (b.initial.pressure, b.initial.specific_internal_energy) {
-            (Some(p), _) => p,
-            (None, Some(e)) => (g.gamma - 1.0) * rho * e,
-            (None, None) => return Err(format!("bodies.{name}.initial.pressure")),
-        };
-        let u = b.initial.velocity.as_ref().map_or(0.0, |v| v[0]);
-        sides.push((min[0], max[0], Primitive::new(rho, u, p), g.gamma));
-    }
-    sides.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (l, r) = (sides[0], sides[1]);
-    let cfg = ShockTubeConfig {
-        left: l.2,
-        right: r.2,
-        eos: EosChoice::IdealGas { gamma: l.3 },
-        x_min: l.0,
-        x_max: r.1,
-        x_interface: l.1,
-        t_end: s.time.end_time.ok_or("time.end_time")?,
-        ..ShockTubeConfig::default()
-    };
-    Ok((cfg, n0))
-}
-
-/// The case with every spacing scaled by `factor`.
-fn scaled(case: &Case, factor: f64) -> Case {
-    let mut c = case.clone();
-    let s = &mut c.scene;
-    if let Some(d) = &mut s.lattice.spacing {
-        *d *= factor;
-    }
-    for (_, b) in s.bodies.0.iter_mut() {
-        if let Some(d) = &mut b.spacing {
-            *d *= factor;
-        }
-    }
-    c
-}
-
-fn verify(r: &CaseRun<'_>, cfg: &ShockTubeConfig) -> Result<ShockTubeRun, RunError> {
-    let sim = r.sim;
-    let reference = sim.reference();
-    let [u_disp, rho, v, p, e, m, radius] = [
-        Field::Displacement,
-        Field::Density,
-        Field::Velocity,
-        Field::Pressure,
-        Field::InternalEnergy,
-        Field::Mass,
-        Field::Radius,
-    ]
-    .map(|f| sim.field(f));
-    let (u_disp, rho, v, p, e, m, radius) = (u_disp?, rho?, v?, p?, e?, m?, radius?);
-    let kernel = r
-        .case
-        .scene
-        .bodies
-        .iter()
-        .next()
-        .and_then(|(_, b)| b.kernel)
-        .unwrap_or(KernelKind::CubicSpline);
-    let mut profile: Vec<ProfilePoint> = (0..m.len())
-        .map(|a| ProfilePoint {
-            x: reference[a][0] + u_disp[a],
-            rho: rho[a],
-            u: v[a],
-            p: p[a],
-            e: e[a],
-            m: m[a],
-            h: radius[a] / kernel.support_factor(),
-        })
-        .collect();
-    profile.sort_by(|a, b| a.x.total_cmp(&b.x));
-    let gamma = match cfg.eos {
-        EosChoice::IdealGas { gamma } => gamma,
-        EosChoice::Jwl(_) => unreachable!("problem() accepts ideal gases only"),
-    };
-    let exact = compare(cfg, gamma, &profile).map_err(|e| RunError::Output(e.to_string()))?;
-    let energy = pdsph_apps::driver::cases::series_column(&r.dir, "energy_balance")?;
-    Ok(ShockTubeRun {
-        n: m.len(),
-        steps: r.summary.steps,
-        wall_s: r.summary.wall_s,
-        profile,
-        energy_drift: (energy[energy.len() - 1] - energy[0]) / energy[0],
-        exact: Some(exact),
-    })
 }
 
 fn main() -> ExitCode {

@@ -31,8 +31,8 @@
 use clap::Parser;
 use pdsph_apps::driver::RunError;
 use pdsph_apps::driver::cases::{CaseRun, CasesError, SceneRuns, run_listed, series_column};
+use pdsph_apps::soil_column::{heights, p_wave_modulus, sinking, static_error, top_pressure};
 use pdsph_io::csv::SeriesWriter;
-use pdsph_io::generate::generate;
 use pdsph_io::plot::{LinePlot, Series, Style, write_png};
 use pdsph_io::provenance::Provenance;
 use pdsph_io::scene::model as sm;
@@ -62,10 +62,6 @@ struct Cli {
 
 type Error = Box<dyn std::error::Error>;
 
-fn output(e: impl std::fmt::Display) -> RunError {
-    RunError::Output(e.to_string())
-}
-
 fn load(path: &Path) -> Result<Scene, Error> {
     Scene::load(path).map_err(|e| CasesError::Input(e.to_string()).into())
 }
@@ -79,61 +75,8 @@ fn labelled(scene: &Scene) -> Vec<(String, Case)> {
         .collect()
 }
 
-/// The reference particles of a case: the mean height of set `key` and the column's top
-/// surface (the highest particle plus half a spacing).
-fn heights(r: &CaseRun<'_>, key: &str) -> Result<(f64, f64), RunError> {
-    let p = generate::<f64, 3>(r.scene, r.case).map_err(output)?;
-    let set = p
-        .selection(key)
-        .ok_or_else(|| output(format!("no particle set {key}")))?;
-    let z = set
-        .indices
-        .iter()
-        .map(|&i| p.position[i as usize][2])
-        .sum::<f64>()
-        / set.indices.len() as f64;
-    let spacing = p.bodies.first().map_or(0.0, |b| b.spacing);
-    let top = p
-        .position
-        .iter()
-        .map(|x| x[2])
-        .fold(f64::NEG_INFINITY, f64::max)
-        + 0.5 * spacing;
-    Ok((z, top))
-}
-
-/// (step, time, downward mean displacement of set `key`) of every row of a case's series.
-fn sinking(r: &CaseRun<'_>, key: &str) -> Result<Vec<(u64, f64, f64)>, RunError> {
-    let u = series_column(&r.dir, &format!("mean_displacement.{key}_z"))?;
-    let t = series_column(&r.dir, "time")?;
-    let k = series_column(&r.dir, "step")?;
-    Ok(k.iter()
-        .zip(&t)
-        .zip(&u)
-        .map(|((&k, &t), &u)| (k as u64, t, -u))
-        .collect())
-}
-
 fn provenance<V>(runs: &SceneRuns<V>) -> Provenance {
     runs.provenance("soil-column")
-}
-
-/// M = E(1 − ν)/((1 + ν)(1 − 2ν)) of the scene's (only) material.
-fn p_wave_modulus(s: &sm::SceneFile) -> f64 {
-    let (_, m) = s.materials.iter().next().expect("a material");
-    let (e, nu) = match m {
-        sm::Material::Elastic(m) => (m.youngs_modulus, m.poisson_ratio),
-        sm::Material::DruckerPrager(m) => (m.youngs_modulus, m.poisson_ratio),
-        _ => unreachable!("the column is a solid"),
-    };
-    e * (1.0 - nu) / ((1.0 + nu) * (1.0 - 2.0 * nu))
-}
-
-fn top_pressure(s: &sm::SceneFile) -> f64 {
-    match &s.loads.get("top").expect("the column has a top load").kind {
-        sm::LoadKind::Pressure { magnitude, .. } => *magnitude,
-        _ => panic!("the column's top load is a pressure"),
-    }
 }
 
 // --- static ---------------------------------------------------------------------------------
@@ -150,8 +93,7 @@ struct StaticResult {
 
 fn static_verify(r: &CaseRun<'_>) -> Result<StaticResult, RunError> {
     let rows = sinking(r, "loads.top")?;
-    let (z, _) = heights(r, "loads.top")?;
-    let u_top = rows.last().map_or(f64::NAN, |x| x.2);
+    let (z, u_top, _) = static_error(r)?;
     let adr = matches!(r.case.scene.solver, sm::Solver::DynamicRelaxation(_));
     let (mut path, mut relaxation) = (Vec::new(), Vec::new());
     for &(k, t, u) in rows.iter().filter(|x| x.0 > 0) {
@@ -217,7 +159,7 @@ fn static_cases(
     let (mut history, mut adr) = (history, adr);
     for ((_, r), case) in runs.results.iter().zip(runs.scene.runs()) {
         let s = &case.scene;
-        let load = top_pressure(s);
+        let load = top_pressure(s)?;
         let loading = match s.loads.get("top").unwrap().time_function {
             sm::TimeFunction::Step => "step",
             _ => "ramp",
@@ -227,11 +169,12 @@ fn static_cases(
             sm::Solver::QuasiStatic(_) => "krylov",
             sm::Solver::Explicit(_) => "explicit",
         };
-        let exact = load * r.z / p_wave_modulus(s);
+        let m = p_wave_modulus(s)?;
+        let exact = load * r.z / m;
         let rel = r.u_top / exact - 1.0;
         // Our finite-strain formulation's own exact answer (rate form integrated in uniaxial
         // strain: σ = M ln F, dead load): u = (1 − e^(−p/M)) z, a relative p/2M below p z / M.
-        let finite = -(-load / p_wave_modulus(s)).exp_m1() * r.z;
+        let finite = -(-load / m).exp_m1() * r.z;
         let rel_finite = r.u_top / finite - 1.0;
         if let Some((_, w)) = tables.iter_mut().find(|(p, _)| *p == s.precision) {
             w.row_labelled(
@@ -480,8 +423,8 @@ fn dynamic_part(cli: &Cli) -> Result<(), Error> {
     let mut plot = Vec::new();
     for ((_, r), case) in runs.results.iter().zip(runs.scene.runs()) {
         let s = &case.scene;
-        let load = top_pressure(s);
-        let m = p_wave_modulus(s);
+        let load = top_pressure(s)?;
+        let m = p_wave_modulus(s)?;
         let rho = s
             .materials
             .iter()

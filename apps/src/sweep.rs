@@ -1,0 +1,1100 @@
+//! `pdsph sweep`: a verification case over a grid of choices — what accuracy costs in time.
+//!
+//! A **sweep file** (TOML, `sweeps/*.toml`) names a verification, the scene it starts from and
+//! the axes of choices; every point of the product of the axes (first axis slowest) is a scene
+//! of its own — the base scene with its own `[[sweep]]` removed, then `fixed`, `remove` and the
+//! point's values applied — run by the driver of `pdsph run` into `OUT/<sweep>/<point>/` (its
+//! scene as `scene.toml` beside the outputs, so `pdsph run OUT/<sweep>/<point>/scene.toml`
+//! repeats it). For each run the verification's error, the wall time (particle generation,
+//! bond or neighbour build, the solve and the outputs: what a user waits for) and the peak
+//! resident memory of the run are recorded.
+//!
+//! ```toml
+//! case = "sod"                             # the verification that measures the error
+//! scene = "../scenes/shock-tube-sod.toml"  # relative to the sweep file
+//! title = "Sod shock tube"
+//! convergence = "spacing"                  # observed orders along this (numeric) axis
+//! targets = [0.01, 0.005]                  # "for this error use …" in the report
+//! remove = ["output.plots"]                # keys dropped from the scene
+//! [fixed]                                  # keys set in every point
+//! "time.cfl" = 0.3
+//! [[axis]]
+//! name = "spacing"                         # the CSV column
+//! values = [0.005, 0.0025]
+//! scale = { "lattice.spacing" = 1.0, "bodies.right.spacing" = 8.0 }  # key = value × factor
+//! [[axis]]
+//! name = "precision"
+//! key = "precision"                        # one scene key takes the value
+//! values = ["f64", "f32"]
+//! ```
+//!
+//! An axis sets its values by exactly one of `key` (one dotted scene key), `keys` (several keys,
+//! the same value), `scale` (a table key → factor: each key gets value × factor; numeric values)
+//! or `threads = true` (the run's worker threads). `labels` name the values (default: the value
+//! itself; required for table values such as a whole `solver`).
+//!
+//! The verifications ([`Verification`]) and their error measures (`error = "…"`, the first is
+//! the default): `soil-column` — `linear`, |u_top / (p z / M) − 1| of the top set (Sec. 5.1),
+//! or `finite_strain`, against our formulation's own exact (1 − e^(−p/M)) z; `sod` — `l1_rho`,
+//! `l1_u`, `l1_p`, the L1 errors against the exact Riemann solution, normalised by the initial
+//! state's L1 norm over the tube (by |u*| × length for u); `gas-ball` — `energy`, the largest
+//! relative drift of total energy.
+//!
+//! Outputs ([`write_outputs`]): `OUT/<sweep>.csv` with the header
+//! `case,<one column per axis>,error,wall_s,peak_mib` (a failed run has `nan` error; why it
+//! failed is printed and in the report), `OUT/<sweep>.png` (error against wall time on log–log
+//! axes, the Pareto front marked) and, with `--report FILE`, the accuracy–cost report
+//! ([`report`]): tables, plots, observed orders and a recommendation per target, with the PNG
+//! and CSV copied beside it.
+//!
+//! Peak memory: on Linux the kernel's high-water mark of the process is reset before each run
+//! (`/proc/self/clear_refs`, value 5) and read after it (`VmHWM`), so each run's peak includes
+//! the process's own baseline (a few MiB) but not the earlier runs'. Elsewhere it is `nan`.
+
+use crate::driver::RunError;
+use crate::driver::cases::{CaseRun, max_relative_drift, run_listed};
+use pdsph_io::csv::SeriesWriter;
+use pdsph_io::plot::{LinePlot, Series, Style, write_png_log_log};
+use pdsph_io::provenance::Provenance;
+use pdsph_io::scene::{Pipeline, Scene, SceneSource};
+use serde::Deserialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What can go wrong before or around the runs (a run's own failure is a result, not this).
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// The sweep file cannot be read or is not a valid sweep (exit code 2).
+    #[error("{}: {message}", file.display())]
+    Input {
+        /// The sweep file.
+        file: PathBuf,
+        /// What is wrong, naming the field.
+        message: String,
+    },
+    /// A point's scene is invalid (exit code 2).
+    #[error("{}: point {point}: {message}", file.display())]
+    Scene {
+        /// The sweep file.
+        file: PathBuf,
+        /// The point's label.
+        point: String,
+        /// The scene's diagnostics.
+        message: String,
+    },
+    /// An output could not be written, or every run failed (exit code 1).
+    #[error("{0}")]
+    Output(String),
+}
+
+impl SweepError {
+    /// The process exit code.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            SweepError::Input { .. } | SweepError::Scene { .. } => 2,
+            SweepError::Output(_) => 1,
+        }
+    }
+}
+
+/// The verification a sweep measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verification {
+    /// The confined soil column of Sec. 5.1: |u_top / (p z / M) − 1| of the `loads.top` set.
+    SoilColumn,
+    /// A 1D Riemann problem of two ideal-gas bodies: the L1 error of ρ against the exact
+    /// solution over the L1 norm of the exact ρ.
+    Sod,
+    /// A gas expanding into vacuum: the largest |E(t) − E(0)| / E(0) of `energy_balance`.
+    GasBall,
+}
+
+impl Verification {
+    /// The name in sweep files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Verification::SoilColumn => "soil-column",
+            Verification::Sod => "sod",
+            Verification::GasBall => "gas-ball",
+        }
+    }
+
+    /// The error measures it offers; the first is the default.
+    pub fn measures(self) -> &'static [&'static str] {
+        match self {
+            Verification::SoilColumn => &["linear", "finite_strain"],
+            Verification::Sod => &["l1_rho", "l1_u", "l1_p"],
+            Verification::GasBall => &["energy"],
+        }
+    }
+
+    /// What the error measure `measure` means.
+    pub fn error_meaning(self, measure: &str) -> &'static str {
+        match (self, measure) {
+            (Verification::SoilColumn, "finite_strain") => {
+                "|u_top / ((1 − exp(−p/M)) z) − 1| of the top set"
+            }
+            (Verification::SoilColumn, _) => "|u_top / (p z / M) − 1| of the top set",
+            (Verification::Sod, "l1_u") => "L1 error of u / (|u*| × tube length)",
+            (Verification::Sod, "l1_p") => "L1 error of p / L1 norm of the exact p",
+            (Verification::Sod, _) => "L1 error of ρ / L1 norm of the exact ρ",
+            (Verification::GasBall, _) => "largest |E(t) − E(0)| / E(0)",
+        }
+    }
+
+    fn measure(self, measure: &str, r: &CaseRun<'_>) -> Result<f64, RunError> {
+        match self {
+            Verification::SoilColumn => {
+                let (z, u_top, linear) = crate::soil_column::static_error(r)?;
+                if measure == "finite_strain" {
+                    // Our finite-strain formulation's exact answer in uniaxial strain under a
+                    // dead load (σ = M ln F): u = (1 − e^(−p/M)) z, a relative p/2M below
+                    // p z / M.
+                    let s = &r.case.scene;
+                    let m = crate::soil_column::p_wave_modulus(s)?;
+                    let p = crate::soil_column::top_pressure(s)?;
+                    Ok((u_top / (-(-p / m).exp_m1() * z) - 1.0).abs())
+                } else {
+                    Ok(linear.abs())
+                }
+            }
+            Verification::Sod => {
+                let (cfg, _) = crate::shock_tube::problem(r.case).map_err(RunError::Output)?;
+                let run = crate::shock_tube::verify(r, &cfg)?;
+                let exact = run
+                    .exact
+                    .ok_or_else(|| RunError::Output("no exact comparison".into()))?;
+                // Normalise by the initial state's L1 norm over the tube (what the exact
+                // solution's norm is for ρ, which the waves only move around).
+                let (wl, wr) = (cfg.x_interface - cfg.x_min, cfg.x_max - cfg.x_interface);
+                let norm = |l: f64, r: f64| (l * wl + r * wr).abs();
+                Ok(match measure {
+                    "l1_u" => exact.l1_u / exact.u_star_exact.abs() / (wl + wr),
+                    "l1_p" => exact.l1_p / norm(cfg.left.p, cfg.right.p),
+                    _ => exact.l1_rho / norm(cfg.left.rho, cfg.right.rho),
+                })
+            }
+            Verification::GasBall => max_relative_drift(&r.dir, "energy_balance"),
+        }
+    }
+}
+
+/// A sweep file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepFile {
+    /// The verification.
+    pub case: Verification,
+    /// The base scene, relative to the sweep file.
+    pub scene: PathBuf,
+    /// The error measure (default the verification's first, see [`Verification::measures`]).
+    #[serde(default)]
+    pub error: Option<String>,
+    /// A title for the report (default: the sweep's name).
+    #[serde(default)]
+    pub title: Option<String>,
+    /// A paragraph for the report.
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Dotted scene keys set in every point.
+    #[serde(default)]
+    pub fixed: toml::Table,
+    /// Dotted scene keys removed in every point.
+    #[serde(default)]
+    pub remove: Vec<String>,
+    /// The numeric axis along which observed orders are reported.
+    #[serde(default)]
+    pub convergence: Option<String>,
+    /// Error targets for the report's recommendations.
+    #[serde(default)]
+    pub targets: Vec<f64>,
+    /// Worker threads when no axis sets them (default: the command's `--threads`, else all
+    /// cores).
+    #[serde(default)]
+    pub threads: Option<usize>,
+    /// The axes.
+    #[serde(rename = "axis")]
+    pub axes: Vec<Axis>,
+}
+
+/// One axis of choices.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Axis {
+    /// Its CSV column.
+    pub name: String,
+    /// Its values.
+    pub values: Vec<toml::Value>,
+    /// One label per value (default: the value).
+    #[serde(default)]
+    pub labels: Option<Vec<String>>,
+    /// One scene key takes the value.
+    #[serde(default)]
+    pub key: Option<String>,
+    /// Several scene keys take the value.
+    #[serde(default)]
+    pub keys: Option<Vec<String>>,
+    /// Scene key → factor: each key takes value × factor.
+    #[serde(default)]
+    pub scale: Option<toml::Table>,
+    /// The value is the run's worker-thread count.
+    #[serde(default)]
+    pub threads: bool,
+}
+
+/// One point of the grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Point {
+    /// Its folder name: the labels joined by `-`.
+    pub label: String,
+    /// The label of each axis's value, in axis order.
+    pub choices: Vec<String>,
+    /// The numeric value of each axis's value (`None` for strings and tables).
+    pub numbers: Vec<Option<f64>>,
+    /// The scene keys it sets.
+    pub overrides: Vec<(String, toml::Value)>,
+    /// Worker threads, if an axis sets them.
+    pub threads: Option<usize>,
+}
+
+/// A sweep read and checked.
+#[derive(Clone, Debug)]
+pub struct Sweep {
+    /// Its name (the file stem): the `case` column and the output names.
+    pub name: String,
+    /// The sweep file.
+    pub file: PathBuf,
+    /// Its source (for the provenance).
+    pub source: SceneSource,
+    /// The parsed file.
+    pub spec: SweepFile,
+    /// The base scene's path.
+    pub scene_path: PathBuf,
+    /// The base scene as a table (its `[[sweep]]` removed).
+    base: toml::Table,
+    /// The points, first axis slowest.
+    pub points: Vec<Point>,
+}
+
+fn value_label(v: &toml::Value) -> Option<String> {
+    match v {
+        toml::Value::String(s) => Some(s.clone()),
+        toml::Value::Integer(i) => Some(i.to_string()),
+        toml::Value::Float(f) => Some(f.to_string()),
+        toml::Value::Boolean(b) => Some(b.to_string()),
+        _ => None,
+    }
+}
+
+fn number(v: &toml::Value) -> Option<f64> {
+    match v {
+        toml::Value::Integer(i) => Some(*i as f64),
+        toml::Value::Float(f) => Some(*f),
+        _ => None,
+    }
+}
+
+/// Sets the dotted `key` of `doc` to `value`; every parent table must exist.
+fn set_key(doc: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
+    let parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) || parts[0] == "sweep" {
+        return Err(format!("{key:?} is not a key path of the scene"));
+    }
+    let mut table = doc;
+    for (k, p) in parts[..parts.len() - 1].iter().enumerate() {
+        table = match table.get_mut(*p) {
+            Some(toml::Value::Table(t)) => t,
+            _ => {
+                return Err(format!(
+                    "{key:?}: the scene has no table {:?}",
+                    parts[..=k].join(".")
+                ));
+            }
+        };
+    }
+    table.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+/// Removes the dotted `key` of `doc`; it must exist.
+fn remove_key(doc: &mut toml::Table, key: &str) -> Result<(), String> {
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut table = doc;
+    for p in &parts[..parts.len() - 1] {
+        table = match table.get_mut(*p) {
+            Some(toml::Value::Table(t)) => t,
+            _ => return Err(format!("the scene has no key {key:?}")),
+        };
+    }
+    table
+        .remove(parts[parts.len() - 1])
+        .map(|_| ())
+        .ok_or_else(|| format!("the scene has no key {key:?}"))
+}
+
+impl Sweep {
+    /// Reads and checks a sweep file and its base scene (no point is run or validated yet:
+    /// [`Sweep::scene`] validates a point's scene).
+    pub fn load(file: impl AsRef<Path>) -> Result<Sweep, SweepError> {
+        let file = file.as_ref().to_path_buf();
+        let input = |message: String| SweepError::Input {
+            file: file.clone(),
+            message,
+        };
+        let text = std::fs::read_to_string(&file)
+            .map_err(|e| input(format!("cannot read the sweep file: {e}")))?;
+        let table: toml::Table =
+            toml::from_str(&text).map_err(|e| input(format!("TOML syntax: {}", e.message())))?;
+        let spec: SweepFile =
+            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+                let path = e.path().to_string();
+                let msg = e.into_inner().message().trim().to_string();
+                if path == "." {
+                    input(msg)
+                } else {
+                    input(format!("{path}: {msg}"))
+                }
+            })?;
+        let name = file
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "sweep".into());
+        if let Some(m) = &spec.error
+            && !spec.case.measures().contains(&m.as_str())
+        {
+            return Err(input(format!(
+                "error: {m:?} is not an error measure of {} (expected one of {})",
+                spec.case.name(),
+                spec.case.measures().join(", ")
+            )));
+        }
+        if spec.axes.is_empty() {
+            return Err(input("axis: expected at least one [[axis]] table".into()));
+        }
+        for (i, t) in spec.targets.iter().enumerate() {
+            if !(*t > 0.0) || !t.is_finite() {
+                return Err(input(format!(
+                    "targets[{i}]: {t} is not an error target (expected a positive number)"
+                )));
+            }
+        }
+        if spec.threads == Some(0) {
+            return Err(input("threads: expected at least 1".into()));
+        }
+        let mut names: Vec<&str> = vec!["case", "error", "wall_s", "peak_mib"];
+        for (i, a) in spec.axes.iter().enumerate() {
+            let at = |m: &str| input(format!("axis[{i}] ({}): {m}", a.name));
+            if a.name.is_empty() || a.name.contains([',', '"', '\n']) {
+                return Err(at(
+                    "name: expected a non-empty CSV column name without , or \"",
+                ));
+            }
+            if names.contains(&a.name.as_str()) {
+                return Err(at("name: already taken by another column"));
+            }
+            names.push(&a.name);
+            if a.values.is_empty() {
+                return Err(at("values: expected at least one value"));
+            }
+            let setters = a.key.is_some() as u8
+                + a.keys.is_some() as u8
+                + a.scale.is_some() as u8
+                + a.threads as u8;
+            if setters != 1 {
+                return Err(at(
+                    "expected exactly one of key, keys, scale or threads = true (what the values set)",
+                ));
+            }
+            if let Some(l) = &a.labels {
+                if l.len() != a.values.len() {
+                    return Err(at(&format!(
+                        "labels: {} labels for {} values (expected one per value)",
+                        l.len(),
+                        a.values.len()
+                    )));
+                }
+            } else if let Some(k) = a.values.iter().position(|v| value_label(v).is_none()) {
+                return Err(at(&format!(
+                    "values[{k}]: a table or array needs labels (expected labels = [..])"
+                )));
+            }
+            if (a.scale.is_some() || a.threads)
+                && let Some(k) = a.values.iter().position(|v| number(v).is_none())
+            {
+                return Err(at(&format!("values[{k}]: expected a number")));
+            }
+            if let Some(s) = &a.scale {
+                for (k, f) in s {
+                    if number(f).is_none() {
+                        return Err(at(&format!("scale.{k:?}: expected a number (the factor)")));
+                    }
+                }
+            }
+            if a.threads
+                && let Some(k) = a
+                    .values
+                    .iter()
+                    .position(|v| !matches!(v, toml::Value::Integer(n) if *n >= 1))
+            {
+                return Err(at(&format!("values[{k}]: expected a thread count ≥ 1")));
+            }
+        }
+        if let Some(c) = &spec.convergence {
+            let Some(a) = spec.axes.iter().find(|a| &a.name == c) else {
+                return Err(input(format!(
+                    "convergence: {c:?} is not the name of an axis"
+                )));
+            };
+            if a.values.iter().any(|v| !number(v).is_some_and(|x| x > 0.0)) {
+                return Err(input(format!(
+                    "convergence: axis {c:?} needs positive numeric values"
+                )));
+            }
+        }
+        let dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
+        let scene_path = dir.join(&spec.scene);
+        let scene_text = std::fs::read_to_string(&scene_path)
+            .map_err(|e| input(format!("scene: cannot read {}: {e}", scene_path.display())))?;
+        let mut base: toml::Table = toml::from_str(&scene_text).map_err(|e| {
+            input(format!(
+                "scene: {}: TOML syntax: {}",
+                scene_path.display(),
+                e.message()
+            ))
+        })?;
+        base.remove("sweep");
+        for (k, v) in &spec.fixed {
+            set_key(&mut base, k, v.clone()).map_err(|m| input(format!("fixed: {m}")))?;
+        }
+        for (i, k) in spec.remove.iter().enumerate() {
+            remove_key(&mut base, k).map_err(|m| input(format!("remove[{i}]: {m}")))?;
+        }
+        let points = Self::points(&spec);
+        Ok(Sweep {
+            name,
+            source: SceneSource::from_text(&file, &text),
+            file,
+            spec,
+            scene_path,
+            base,
+            points,
+        })
+    }
+
+    fn points(spec: &SweepFile) -> Vec<Point> {
+        let mut points = vec![Point {
+            label: String::new(),
+            choices: Vec::new(),
+            numbers: Vec::new(),
+            overrides: Vec::new(),
+            threads: None,
+        }];
+        for a in &spec.axes {
+            let mut next = Vec::new();
+            for p in &points {
+                for (k, v) in a.values.iter().enumerate() {
+                    let label = a
+                        .labels
+                        .as_ref()
+                        .map(|l| l[k].clone())
+                        .or_else(|| value_label(v))
+                        .unwrap_or_default();
+                    let mut q = p.clone();
+                    q.label = if q.label.is_empty() {
+                        label.clone()
+                    } else {
+                        format!("{}-{label}", q.label)
+                    };
+                    q.choices.push(label);
+                    q.numbers.push(number(v));
+                    if let Some(key) = &a.key {
+                        q.overrides.push((key.clone(), v.clone()));
+                    }
+                    for key in a.keys.iter().flatten() {
+                        q.overrides.push((key.clone(), v.clone()));
+                    }
+                    for (key, f) in a.scale.iter().flatten() {
+                        let x = number(v).unwrap_or(f64::NAN) * number(f).unwrap_or(f64::NAN);
+                        q.overrides.push((key.clone(), toml::Value::Float(x)));
+                    }
+                    if a.threads {
+                        q.threads = number(v).map(|n| n as usize);
+                    }
+                    next.push(q);
+                }
+            }
+            points = next;
+        }
+        points
+    }
+
+    /// The scene text of a point: the base scene with the point's values set.
+    pub fn scene_text(&self, point: &Point) -> Result<String, SweepError> {
+        let mut doc = self.base.clone();
+        for (k, v) in &point.overrides {
+            set_key(&mut doc, k, v.clone()).map_err(|message| SweepError::Scene {
+                file: self.file.clone(),
+                point: point.label.clone(),
+                message,
+            })?;
+        }
+        toml::to_string(&doc).map_err(|e| SweepError::Scene {
+            file: self.file.clone(),
+            point: point.label.clone(),
+            message: e.to_string(),
+        })
+    }
+
+    /// The validated scene of a point (its file name is the base scene's, so relative paths in
+    /// it resolve as in the base scene).
+    pub fn scene(&self, point: &Point) -> Result<Scene, SweepError> {
+        let text = self.scene_text(point)?;
+        Scene::from_source(SceneSource::from_text(&self.scene_path, &text)).map_err(|e| {
+            SweepError::Scene {
+                file: self.file.clone(),
+                point: point.label.clone(),
+                message: e.to_string(),
+            }
+        })
+    }
+
+    /// The error measure in use.
+    pub fn measure(&self) -> &str {
+        self.spec
+            .error
+            .as_deref()
+            .unwrap_or(self.spec.case.measures()[0])
+    }
+
+    /// What the error column means.
+    pub fn error_meaning(&self) -> &'static str {
+        self.spec.case.error_meaning(self.measure())
+    }
+
+    /// Validates every point's scene without running it.
+    pub fn check(&self) -> Result<(), SweepError> {
+        for p in &self.points {
+            self.scene(p)?;
+        }
+        Ok(())
+    }
+}
+
+/// What one run gave.
+#[derive(Clone, Debug)]
+pub struct Measurement {
+    /// The point.
+    pub point: Point,
+    /// Its error (`NaN` if it failed).
+    pub error: f64,
+    /// Wall time of the whole run (s).
+    pub wall_s: f64,
+    /// Peak resident memory during the run (MiB; `NaN` where not measurable).
+    pub peak_mib: f64,
+    /// Particles.
+    pub particles: usize,
+    /// Steps (explicit) or iterations/increments (static) at the end.
+    pub steps: u64,
+    /// Threads used.
+    pub threads: usize,
+    /// Why it failed, if it did.
+    pub failure: Option<String>,
+}
+
+/// A sweep's runs.
+#[derive(Clone, Debug)]
+pub struct SweepRuns {
+    /// The sweep.
+    pub sweep: Sweep,
+    /// One measurement per point, in point order.
+    pub runs: Vec<Measurement>,
+}
+
+fn reset_peak_rss() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+/// Runs every point of `sweep` into `out/<sweep>/<point>/`; `threads` applies where neither an
+/// axis nor the sweep file sets them (default all cores). A run that fails or blows up is a
+/// result (error `NaN`, the reason kept); invalid scenes stop the sweep before anything runs.
+pub fn run(sweep: Sweep, out: &Path, threads: Option<usize>) -> Result<SweepRuns, SweepError> {
+    let scenes: Vec<Scene> = sweep
+        .points
+        .iter()
+        .map(|p| sweep.scene(p))
+        .collect::<Result<_, _>>()?;
+    let dir = out.join(&sweep.name);
+    let all = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut runs = Vec::new();
+    for (point, scene) in sweep.points.iter().zip(scenes) {
+        let threads = point
+            .threads
+            .or(sweep.spec.threads)
+            .or(threads)
+            .unwrap_or(all);
+        let case = scene.cases[0].clone();
+        let text = scene.source.text.clone();
+        let run_dir = dir.join(&point.label);
+        std::fs::create_dir_all(&run_dir)
+            .and_then(|_| std::fs::write(run_dir.join("scene.toml"), &text))
+            .map_err(|e| SweepError::Output(format!("{}: {e}", run_dir.display())))?;
+        let measured = reset_peak_rss();
+        let t0 = Instant::now();
+        let kind = sweep.spec.case;
+        let measure = sweep.measure();
+        let result = run_listed(
+            scene,
+            &[(point.label.clone(), case)],
+            &dir,
+            Some(threads),
+            "pdsph sweep",
+            |r| {
+                Ok((
+                    kind.measure(measure, r)?,
+                    r.sim.reference().len(),
+                    r.summary.steps,
+                ))
+            },
+        );
+        let wall_s = t0.elapsed().as_secs_f64();
+        let peak_mib = if measured {
+            peak_rss_mib().unwrap_or(f64::NAN)
+        } else {
+            f64::NAN
+        };
+        let m = match result {
+            Ok(r) => {
+                let (error, particles, steps) = r.results[0].1;
+                Measurement {
+                    point: point.clone(),
+                    error,
+                    wall_s,
+                    peak_mib,
+                    particles,
+                    steps,
+                    threads,
+                    failure: (!error.is_finite()).then(|| "the error is not finite".into()),
+                }
+            }
+            Err(e) => Measurement {
+                point: point.clone(),
+                error: f64::NAN,
+                wall_s,
+                peak_mib,
+                particles: 0,
+                steps: 0,
+                threads,
+                failure: Some(e.to_string()),
+            },
+        };
+        println!(
+            "{} {:<40} error {:.3e}  {:8.2} s  {:7.1} MiB{}",
+            sweep.name,
+            point.label,
+            m.error,
+            m.wall_s,
+            m.peak_mib,
+            m.failure
+                .as_ref()
+                .map(|f| format!("  FAILED: {f}"))
+                .unwrap_or_default()
+        );
+        runs.push(m);
+    }
+    if runs.iter().all(|m| m.failure.is_some()) {
+        return Err(SweepError::Output(format!(
+            "{}: every run failed (first: {})",
+            sweep.file.display(),
+            runs[0].failure.as_deref().unwrap_or("")
+        )));
+    }
+    Ok(SweepRuns { sweep, runs })
+}
+
+/// The indices of the runs on the Pareto front of (wall time, error): sorted by wall time,
+/// each one more accurate than every cheaper run. Failed runs are never on it.
+pub fn pareto_front(runs: &[Measurement]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..runs.len())
+        .filter(|&i| runs[i].error.is_finite() && runs[i].failure.is_none())
+        .collect();
+    order.sort_by(|&a, &b| {
+        runs[a]
+            .wall_s
+            .total_cmp(&runs[b].wall_s)
+            .then(runs[a].error.total_cmp(&runs[b].error))
+    });
+    let mut best = f64::INFINITY;
+    let mut front = Vec::new();
+    for i in order {
+        if runs[i].error < best {
+            best = runs[i].error;
+            front.push(i);
+        }
+    }
+    front
+}
+
+/// One observed order of convergence: between two runs that differ only on the convergence
+/// axis.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Order {
+    /// The other axes' labels, `-`-joined.
+    pub group: String,
+    /// Coarse and fine values of the convergence axis.
+    pub h: (f64, f64),
+    /// Their errors.
+    pub errors: (f64, f64),
+    /// ln(e_coarse / e_fine) / ln(h_coarse / h_fine).
+    pub order: f64,
+}
+
+/// The observed orders along the sweep's convergence axis, per group of the other choices,
+/// between successive values (coarse to fine).
+pub fn observed_orders(runs: &SweepRuns) -> Vec<Order> {
+    let Some(c) = &runs.sweep.spec.convergence else {
+        return Vec::new();
+    };
+    let Some(axis) = runs.sweep.spec.axes.iter().position(|a| &a.name == c) else {
+        return Vec::new();
+    };
+    let group_of = |m: &Measurement| {
+        m.point
+            .choices
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| *k != axis)
+            .map(|(_, s)| s.as_str())
+            .collect::<Vec<_>>()
+            .join("-")
+    };
+    let mut groups: Vec<String> = Vec::new();
+    for m in &runs.runs {
+        let g = group_of(m);
+        if !groups.contains(&g) {
+            groups.push(g);
+        }
+    }
+    let mut out = Vec::new();
+    for g in groups {
+        let mut members: Vec<(f64, f64)> = runs
+            .runs
+            .iter()
+            .filter(|m| group_of(m) == g && m.failure.is_none())
+            .filter_map(|m| m.point.numbers[axis].map(|h| (h, m.error)))
+            .collect();
+        members.sort_by(|a, b| b.0.total_cmp(&a.0));
+        for w in members.windows(2) {
+            let ((h0, e0), (h1, e1)) = (w[0], w[1]);
+            out.push(Order {
+                group: g.clone(),
+                h: (h0, h1),
+                errors: (e0, e1),
+                order: (e0 / e1).ln() / (h0 / h1).ln(),
+            });
+        }
+    }
+    out
+}
+
+fn provenance(runs: &SweepRuns) -> Provenance {
+    let first = runs.runs.first();
+    let precision = if runs
+        .sweep
+        .spec
+        .axes
+        .iter()
+        .any(|a| a.key.as_deref() == Some("precision"))
+    {
+        "swept".to_string()
+    } else {
+        runs.sweep
+            .scene(&runs.sweep.points[0])
+            .map(|s| s.cases[0].scene.precision.name().to_string())
+            .unwrap_or_default()
+    };
+    let (dimension, pipeline) = runs
+        .sweep
+        .scene(&runs.sweep.points[0])
+        .map(|s| {
+            let c = &s.cases[0].scene;
+            (c.dimension, Pipeline::of(c).labels())
+        })
+        .unwrap_or_default();
+    Provenance::new(
+        "pdsph sweep",
+        &runs.sweep.source,
+        None,
+        &precision,
+        dimension,
+        first.map_or(1, |m| m.threads),
+        pipeline,
+    )
+}
+
+/// Writes `out/<sweep>.csv` and `out/<sweep>.png`; returns their paths.
+pub fn write_outputs(runs: &SweepRuns, out: &Path) -> Result<(PathBuf, PathBuf), SweepError> {
+    let name = &runs.sweep.name;
+    let prov = provenance(runs);
+    let csv = out.join(format!("{name}.csv"));
+    let mut columns = vec!["case"];
+    columns.extend(runs.sweep.spec.axes.iter().map(|a| a.name.as_str()));
+    columns.extend(["error", "wall_s", "peak_mib"]);
+    let io = |e: &dyn std::fmt::Display| SweepError::Output(e.to_string());
+    let mut w = SeriesWriter::create(&csv, &columns, &prov).map_err(|e| io(&e))?;
+    for m in &runs.runs {
+        let mut labels = vec![name.as_str()];
+        labels.extend(m.point.choices.iter().map(String::as_str));
+        w.row_labelled(&labels, &[m.error, m.wall_s, m.peak_mib])
+            .map_err(|e| io(&e))?;
+    }
+    let png = out.join(format!("{name}.png"));
+    write_png_log_log(&png, &cost_plot(runs), &prov, (900, 600)).map_err(|e| io(&e))?;
+    Ok((csv, png))
+}
+
+/// Error against wall time: one marker series per value of the first axis, the Pareto front
+/// as a line.
+fn cost_plot(runs: &SweepRuns) -> LinePlot {
+    let axis = &runs.sweep.spec.axes[0];
+    let mut series: Vec<Series> = Vec::new();
+    for m in runs.runs.iter().filter(|m| m.failure.is_none()) {
+        let label = format!("{} = {}", axis.name, m.point.choices[0]);
+        let p = (m.wall_s, m.error);
+        match series.iter_mut().find(|s| s.label == label) {
+            Some(s) => s.points.push(p),
+            None => series.push(Series {
+                label,
+                points: vec![p],
+                style: Style::Markers,
+            }),
+        }
+    }
+    series.push(Series {
+        label: "Pareto front".into(),
+        points: pareto_front(&runs.runs)
+            .into_iter()
+            .map(|i| (runs.runs[i].wall_s, runs.runs[i].error))
+            .collect(),
+        style: Style::Line,
+    });
+    LinePlot {
+        title: runs
+            .sweep
+            .spec
+            .title
+            .clone()
+            .unwrap_or_else(|| runs.sweep.name.clone()),
+        x_label: "wall time (s)".into(),
+        y_label: format!("error: {}", runs.sweep.error_meaning()),
+        series,
+    }
+}
+
+fn percent(e: f64) -> String {
+    if e >= 1e-3 {
+        format!("{:.3} %", 100.0 * e)
+    } else {
+        format!("{e:.2e}")
+    }
+}
+
+/// The section of the accuracy–cost report for one sweep; `assets` is the folder the PNG and
+/// CSV are referred to from the report.
+pub fn report(runs: &SweepRuns, assets: &str) -> String {
+    let sw = &runs.sweep;
+    let spec = &sw.spec;
+    let mut s = String::new();
+    let title = spec.title.clone().unwrap_or_else(|| sw.name.clone());
+    let _ = writeln!(s, "## {title}\n");
+    if let Some(d) = &spec.description {
+        let _ = writeln!(s, "{}\n", d.trim());
+    }
+    let _ = writeln!(
+        s,
+        "Sweep file `{}` (verification `{}`, base scene `{}`); error: {}. \
+         Wall time is the whole run (generation, build, solve, outputs); peak memory is the \
+         process's resident high-water mark during the run. Data: [`{name}.csv`]({assets}/{name}.csv).\n",
+        sw.file.display(),
+        spec.case.name(),
+        sw.scene_path.display(),
+        sw.error_meaning(),
+        name = sw.name,
+    );
+    let front = pareto_front(&runs.runs);
+    let mut header = String::from("|");
+    let mut rule = String::from("|");
+    for a in &spec.axes {
+        let _ = write!(header, " {} |", a.name);
+        rule.push_str("---|");
+    }
+    header.push_str(" particles | steps | error | wall (s) | peak (MiB) | front |");
+    rule.push_str("---:|---:|---:|---:|---:|:-:|");
+    let _ = writeln!(s, "{header}\n{rule}");
+    for (i, m) in runs.runs.iter().enumerate() {
+        let mut row = String::from("|");
+        for c in &m.point.choices {
+            let _ = write!(row, " {c} |");
+        }
+        let err = match &m.failure {
+            Some(f) => format!("failed: {}", f.replace('|', "/").replace('\n', " ")),
+            None => format!("{:.3e}", m.error),
+        };
+        let _ = writeln!(
+            s,
+            "{row} {} | {} | {err} | {:.2} | {:.0} | {} |",
+            m.particles,
+            m.steps,
+            m.wall_s,
+            m.peak_mib,
+            if front.contains(&i) { "●" } else { "" }
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\n![error against wall time]({assets}/{name}.png)\n",
+        name = sw.name
+    );
+    let orders = observed_orders(runs);
+    if !orders.is_empty() {
+        let c = spec.convergence.as_deref().unwrap_or("");
+        let _ = writeln!(
+            s,
+            "Observed orders along `{c}` (ln(e_coarse/e_fine)/ln(h_coarse/h_fine)):\n\n| other choices | {c} | errors | order |\n|---|---|---|---:|"
+        );
+        for o in &orders {
+            let _ = writeln!(
+                s,
+                "| {} | {} → {} | {:.3e} → {:.3e} | {:.2} |",
+                if o.group.is_empty() { "–" } else { &o.group },
+                o.h.0,
+                o.h.1,
+                o.errors.0,
+                o.errors.1,
+                o.order
+            );
+        }
+        s.push('\n');
+    }
+    for &t in &spec.targets {
+        let best = runs
+            .runs
+            .iter()
+            .filter(|m| m.failure.is_none() && m.error <= t)
+            .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
+        let describe = |m: &Measurement| {
+            spec.axes
+                .iter()
+                .zip(&m.point.choices)
+                .map(|(a, c)| format!("{} = {c}", a.name))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        match best {
+            Some(m) => {
+                let _ = writeln!(
+                    s,
+                    "- **For an error of {} or less** use {}: it costs {:.2} s and {:.0} MiB (error {}).",
+                    percent(t),
+                    describe(m),
+                    m.wall_s,
+                    m.peak_mib,
+                    percent(m.error)
+                );
+            }
+            None => {
+                let most = runs
+                    .runs
+                    .iter()
+                    .filter(|m| m.failure.is_none())
+                    .min_by(|a, b| a.error.total_cmp(&b.error));
+                if let Some(m) = most {
+                    let _ = writeln!(
+                        s,
+                        "- **No run reached {}**; the most accurate, {}, gave {} in {:.2} s.",
+                        percent(t),
+                        describe(m),
+                        percent(m.error),
+                        m.wall_s
+                    );
+                }
+            }
+        }
+    }
+    let failed = runs.runs.iter().filter(|m| m.failure.is_some()).count();
+    if failed > 0 {
+        let _ = writeln!(
+            s,
+            "\n{failed} of {} runs failed (see the table).",
+            runs.runs.len()
+        );
+    }
+    s.push('\n');
+    s
+}
+
+/// The machine, as `/proc/cpuinfo` names it, and the cores available.
+pub fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    format!("{cpu}, {cores} cores available")
+}
+
+/// Writes the accuracy–cost report `path` from finished sweeps: a header (the command that
+/// regenerates it, the machine, the commit), then one [`report`] section per sweep; each
+/// sweep's CSV and PNG (from `out`) are copied into the folder `<path without .md>/` beside
+/// it.
+pub fn write_report(
+    path: &Path,
+    sweeps: &[SweepRuns],
+    out: &Path,
+    command: &str,
+) -> Result<(), SweepError> {
+    let io = |p: &Path, e: std::io::Error| SweepError::Output(format!("{}: {e}", p.display()));
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "accuracy-cost".into());
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let assets = dir.join(&stem);
+    std::fs::create_dir_all(&assets).map_err(|e| io(&assets, e))?;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "# What accuracy costs in time\n\n\
+         Generated by `pdsph sweep` (issue 9); do not edit by hand — change the sweep files under \
+         `sweeps/` and regenerate with\n\n```sh\n{command}\n```\n\n\
+         Machine: {}. Build: pdsph {} (commit {}). Each run's error is measured against the \
+         exact or reference answer of its verification; wall time and peak memory are of the \
+         whole run. The Pareto front (● in the tables, the line in the plots) holds the runs \
+         no cheaper run beats in accuracy.\n",
+        machine(),
+        pdsph_io::provenance::VERSION,
+        pdsph_io::provenance::GIT_COMMIT,
+    );
+    for r in sweeps {
+        for ext in ["csv", "png"] {
+            let from = out.join(format!("{}.{ext}", r.sweep.name));
+            let to = assets.join(format!("{}.{ext}", r.sweep.name));
+            std::fs::copy(&from, &to).map_err(|e| io(&from, e))?;
+        }
+        s.push_str(&report(r, &stem));
+    }
+    std::fs::write(path, s).map_err(|e| io(path, e))
+}

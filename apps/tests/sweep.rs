@@ -1,0 +1,168 @@
+//! `pdsph sweep` end to end on a tiny grid (issue 9): the Sod shock tube at two resolutions,
+//! run by the driver, measured against the exact Riemann solution, written as CSV, PNG and a
+//! report section; and the sweep file's bad input named field by field.
+
+use pdsph_apps::sweep::{
+    Sweep, SweepError, observed_orders, pareto_front, run, write_outputs, write_report,
+};
+use std::path::{Path, PathBuf};
+
+fn scenes() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pdsph-sweep-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn write_sweep(dir: &Path, body: &str) -> PathBuf {
+    let f = dir.join("tiny.toml");
+    let scene = scenes().join("shock-tube-sod.toml");
+    std::fs::write(
+        &f,
+        format!(
+            "case = \"sod\"\nscene = {:?}\n{body}",
+            scene.display().to_string()
+        ),
+    )
+    .unwrap();
+    f
+}
+
+const TINY: &str = r#"
+convergence = "spacing"
+targets = [0.015]
+remove = ["output.plots"]
+[[axis]]
+name = "spacing"
+values = [0.005, 0.0025]
+scale = { "lattice.spacing" = 1.0, "bodies.right.spacing" = 8.0 }
+"#;
+
+#[test]
+fn a_tiny_sod_sweep_runs_end_to_end_and_its_error_falls_with_the_spacing() {
+    let dir = tmp("tiny");
+    let sweep = Sweep::load(write_sweep(&dir, TINY)).unwrap();
+    assert_eq!(sweep.points.len(), 2);
+    sweep.check().unwrap();
+    let out = dir.join("out");
+    let runs = run(sweep, &out, Some(1)).unwrap();
+    let (coarse, fine) = (&runs.runs[0], &runs.runs[1]);
+    for m in [coarse, fine] {
+        assert!(m.failure.is_none(), "{:?}", m.failure);
+        assert!(m.error.is_finite() && m.error > 0.0);
+        assert!(m.wall_s > 0.0);
+        // 0.5/Δ + 0.5/(8Δ) particles.
+        let dx: f64 = m.point.choices[0].parse().unwrap();
+        let n = (0.5 / dx).round() as usize + (0.5 / (8.0 * dx)).round() as usize;
+        assert_eq!(m.particles, n);
+        #[cfg(target_os = "linux")]
+        assert!(m.peak_mib > 1.0, "peak {} MiB", m.peak_mib);
+    }
+    // The error falls as Δ shrinks, at the L1 order of ρ issue 6 asks of this solver (≥ 0.6;
+    // a smeared shock limits it to first order).
+    assert!(
+        fine.error < coarse.error,
+        "{} !< {}",
+        fine.error,
+        coarse.error
+    );
+    let orders = observed_orders(&runs);
+    assert_eq!(orders.len(), 1);
+    assert!(orders[0].order >= 0.6, "order {}", orders[0].order);
+    // The finer run is slower and more accurate: both are on the Pareto front unless timing
+    // noise made the finer one the faster (then it alone dominates).
+    let front = pareto_front(&runs.runs);
+    assert!(front.contains(&1));
+
+    let (csv, png) = write_outputs(&runs, &out).unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(rows[0], "case,spacing,error,wall_s,peak_mib");
+    assert_eq!(rows.len(), 3);
+    assert!(rows[1].starts_with("tiny,0.005,"), "{}", rows[1]);
+    assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+    // Each run's scene is kept beside its outputs.
+    assert!(out.join("tiny/0.0025/scene.toml").exists());
+
+    let report = dir.join("report.md");
+    write_report(&report, &[runs], &out, "pdsph sweep tiny.toml").unwrap();
+    let md = std::fs::read_to_string(&report).unwrap();
+    assert!(
+        md.contains("| spacing | particles | steps | error |"),
+        "{md}"
+    );
+    assert!(md.contains("Observed orders along `spacing`"));
+    assert!(md.contains("For an error of"));
+    assert!(dir.join("report/tiny.png").exists() && dir.join("report/tiny.csv").exists());
+}
+
+fn load_err(body: &str) -> SweepError {
+    let dir = tmp("bad");
+    let f = write_sweep(&dir, body);
+    Sweep::load(&f).and_then(|s| s.check()).unwrap_err()
+}
+
+#[test]
+fn bad_sweep_files_name_the_field_and_what_was_expected() {
+    let axis = "[[axis]]\nname = \"precision\"\nkey = \"precision\"\nvalues = [\"f64\"]\n";
+    let cases: Vec<(String, &[&str], u8)> = vec![
+        (
+            format!("{axis}[[axis]]\nname = \"x\"\nkye = \"a\"\nvalues = [1]\n"),
+            &["axis[1]", "unknown field `kye`"],
+            2,
+        ),
+        (
+            "[[axis]]\nname = \"x\"\nkey = \"a\"\nthreads = true\nvalues = [1]\n".into(),
+            &["axis[0] (x)", "exactly one of key, keys, scale or threads"],
+            2,
+        ),
+        (
+            "[[axis]]\nname = \"error\"\nkey = \"precision\"\nvalues = [\"f64\"]\n".into(),
+            &["axis[0] (error): name"],
+            2,
+        ),
+        (
+            "[[axis]]\nname = \"s\"\nkey = \"solver\"\nvalues = [{ explicit = {} }]\n".into(),
+            &["values[0]", "needs labels"],
+            2,
+        ),
+        (
+            format!("convergence = \"spacing\"\n{axis}"),
+            &["convergence", "\"spacing\" is not the name of an axis"],
+            2,
+        ),
+        (
+            format!("targets = [-1.0]\n{axis}"),
+            &["targets[0]", "positive"],
+            2,
+        ),
+        (
+            "[[axis]]\nname = \"p\"\nkey = \"nosuch.table.key\"\nvalues = [1]\n".into(),
+            &["point 1", "the scene has no table \"nosuch\""],
+            2,
+        ),
+        (
+            "[[axis]]\nname = \"p\"\nkey = \"precision\"\nvalues = [\"f16\"]\n".into(),
+            &["point f16", "precision"],
+            2,
+        ),
+        (
+            format!("remove = [\"output.nothing\"]\n{axis}"),
+            &["remove[0]", "no key \"output.nothing\""],
+            2,
+        ),
+        ("".into(), &["axis"], 2),
+    ];
+    for (body, needles, code) in cases {
+        let e = load_err(&body);
+        let msg = e.to_string();
+        for n in needles {
+            assert!(msg.contains(n), "{body}\n→ {msg}\n(expected {n:?})");
+        }
+        assert_eq!(e.exit_code(), code, "{msg}");
+    }
+}
