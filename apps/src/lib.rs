@@ -10,6 +10,8 @@
 //!   with the exact solution for the ideal gas (Sod by default), at several resolutions.
 //! - [`tnt_slab`]: the 1D TNT slab after Liu & Liu: constant-volume detonation and a programmed
 //!   burn, with probe pressure histories against the CJ pressure.
+//! - [`material_point`]: a Drucker–Prager material point along a strain path against fine
+//!   f64 steps (the return mapping's integration error).
 //! - [`soil_column`]: what the soil column of Sec. 5.1 reads from a finished driver case.
 //! - [`sweep`]: `pdsph sweep`, a verification case over a grid of choices: error, wall time and
 //!   peak memory per run, the Pareto front, the accuracy–cost report.
@@ -21,6 +23,7 @@ pub mod cli;
 pub mod common;
 pub mod driver;
 pub mod gas_ball;
+pub mod material_point;
 pub mod pd_build;
 pub mod shock_tube;
 pub mod soil_column;

@@ -38,7 +38,9 @@
 //! or `finite_strain`, against our formulation's own exact (1 − e^(−p/M)) z; `sod` — `l1_rho`,
 //! `l1_u`, `l1_p`, the L1 errors against the exact Riemann solution, normalised by the initial
 //! state's L1 norm over the tube (by |u*| × length for u); `gas-ball` — `energy`, the largest
-//! relative drift of total energy.
+//! relative drift of total energy; `material-point` — `path_stress`, a Drucker–Prager point
+//! along a strain path against fine f64 steps ([`crate::material_point`]; no scene: the
+//! `[material_point]` table is the base and axis keys are relative to it).
 //!
 //! Outputs ([`write_outputs`]): `OUT/<sweep>.csv` with the header
 //! `case,<one column per axis>,error,wall_s,peak_mib` (a failed run has `nan` error; why it
@@ -53,6 +55,7 @@
 
 use crate::driver::RunError;
 use crate::driver::cases::{CaseRun, max_relative_drift, run_listed};
+use crate::material_point::{MaterialPointConfig, StressPath};
 use pdsph_io::csv::SeriesWriter;
 use pdsph_io::plot::{LinePlot, Series, Style, write_png_log_log};
 use pdsph_io::provenance::Provenance;
@@ -109,6 +112,9 @@ pub enum Verification {
     Sod,
     /// A gas expanding into vacuum: the largest |E(t) − E(0)| / E(0) of `energy_balance`.
     GasBall,
+    /// A Drucker–Prager material point along a strain path against fine f64 steps
+    /// ([`crate::material_point`]); no scene.
+    MaterialPoint,
 }
 
 impl Verification {
@@ -118,6 +124,7 @@ impl Verification {
             Verification::SoilColumn => "soil-column",
             Verification::Sod => "sod",
             Verification::GasBall => "gas-ball",
+            Verification::MaterialPoint => "material-point",
         }
     }
 
@@ -127,6 +134,7 @@ impl Verification {
             Verification::SoilColumn => &["linear", "finite_strain"],
             Verification::Sod => &["l1_rho", "l1_u", "l1_p"],
             Verification::GasBall => &["energy"],
+            Verification::MaterialPoint => &["path_stress"],
         }
     }
 
@@ -141,6 +149,9 @@ impl Verification {
             (Verification::Sod, "l1_p") => "L1 error of p / L1 norm of the exact p",
             (Verification::Sod, _) => "L1 error of ρ / L1 norm of the exact ρ",
             (Verification::GasBall, _) => "largest |E(t) − E(0)| / E(0)",
+            (Verification::MaterialPoint, _) => {
+                "largest ‖σ − σ_ref‖ at 10 checkpoints / largest ‖σ_ref‖"
+            }
         }
     }
 
@@ -177,6 +188,9 @@ impl Verification {
                 })
             }
             Verification::GasBall => max_relative_drift(&r.dir, "energy_balance"),
+            Verification::MaterialPoint => Err(RunError::Output(
+                "the material point is not a scene case".into(),
+            )),
         }
     }
 }
@@ -187,8 +201,13 @@ impl Verification {
 pub struct SweepFile {
     /// The verification.
     pub case: Verification,
-    /// The base scene, relative to the sweep file.
-    pub scene: PathBuf,
+    /// The base scene, relative to the sweep file (every case but `material-point`).
+    #[serde(default)]
+    pub scene: Option<PathBuf>,
+    /// The base configuration of a `material-point` sweep
+    /// ([`crate::material_point::MaterialPointConfig`]); axis keys are relative to it.
+    #[serde(default)]
+    pub material_point: Option<toml::Table>,
     /// The error measure (default the verification's first, see [`Verification::measures`]).
     #[serde(default)]
     pub error: Option<String>,
@@ -270,9 +289,10 @@ pub struct Sweep {
     pub source: SceneSource,
     /// The parsed file.
     pub spec: SweepFile,
-    /// The base scene's path.
-    pub scene_path: PathBuf,
-    /// The base scene as a table (its `[[sweep]]` removed).
+    /// The base scene's path (`None` for the material point).
+    pub scene_path: Option<PathBuf>,
+    /// The base scene as a table (its `[[sweep]]` removed), or the material point's
+    /// configuration.
     base: toml::Table,
     /// The points, first axis slowest.
     pub points: Vec<Point>,
@@ -454,16 +474,41 @@ impl Sweep {
             }
         }
         let dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
-        let scene_path = dir.join(&spec.scene);
-        let scene_text = std::fs::read_to_string(&scene_path)
-            .map_err(|e| input(format!("scene: cannot read {}: {e}", scene_path.display())))?;
-        let mut base: toml::Table = toml::from_str(&scene_text).map_err(|e| {
-            input(format!(
-                "scene: {}: TOML syntax: {}",
-                scene_path.display(),
-                e.message()
-            ))
-        })?;
+        let (scene_path, mut base) = match (&spec.scene, &spec.material_point, spec.case) {
+            (None, Some(t), Verification::MaterialPoint) => (None, t.clone()),
+            (None, None, Verification::MaterialPoint) => (None, toml::Table::new()),
+            (Some(_), _, Verification::MaterialPoint) => {
+                return Err(input(
+                    "scene: the material point runs no scene (expected [material_point])".into(),
+                ));
+            }
+            (_, Some(_), _) => {
+                return Err(input(format!(
+                    "material_point: only for case = \"material-point\", not {:?}",
+                    spec.case.name()
+                )));
+            }
+            (None, None, _) => {
+                return Err(input(format!(
+                    "scene: expected the base scene of case {:?}",
+                    spec.case.name()
+                )));
+            }
+            (Some(scene), None, _) => {
+                let scene_path = dir.join(scene);
+                let scene_text = std::fs::read_to_string(&scene_path).map_err(|e| {
+                    input(format!("scene: cannot read {}: {e}", scene_path.display()))
+                })?;
+                let base: toml::Table = toml::from_str(&scene_text).map_err(|e| {
+                    input(format!(
+                        "scene: {}: TOML syntax: {}",
+                        scene_path.display(),
+                        e.message()
+                    ))
+                })?;
+                (Some(scene_path), base)
+            }
+        };
         base.remove("sweep");
         for (k, v) in &spec.fixed {
             set_key(&mut base, k, v.clone()).map_err(|m| input(format!("fixed: {m}")))?;
@@ -550,8 +595,15 @@ impl Sweep {
     /// The validated scene of a point (its file name is the base scene's, so relative paths in
     /// it resolve as in the base scene).
     pub fn scene(&self, point: &Point) -> Result<Scene, SweepError> {
+        let Some(scene_path) = &self.scene_path else {
+            return Err(SweepError::Scene {
+                file: self.file.clone(),
+                point: point.label.clone(),
+                message: "the material point runs no scene".into(),
+            });
+        };
         let text = self.scene_text(point)?;
-        Scene::from_source(SceneSource::from_text(&self.scene_path, &text)).map_err(|e| {
+        Scene::from_source(SceneSource::from_text(scene_path, &text)).map_err(|e| {
             SweepError::Scene {
                 file: self.file.clone(),
                 point: point.label.clone(),
@@ -573,10 +625,35 @@ impl Sweep {
         self.spec.case.error_meaning(self.measure())
     }
 
-    /// Validates every point's scene without running it.
+    /// The material-point configuration of a point, checked.
+    pub fn material_point(&self, point: &Point) -> Result<MaterialPointConfig, SweepError> {
+        let text = self.scene_text(point)?;
+        let fail = |message: String| SweepError::Scene {
+            file: self.file.clone(),
+            point: point.label.clone(),
+            message,
+        };
+        let table: toml::Table = toml::from_str(&text).map_err(|e| fail(e.to_string()))?;
+        let cfg: MaterialPointConfig = serde_path_to_error::deserialize(toml::Value::Table(table))
+            .map_err(|e| {
+                let path = e.path().to_string();
+                fail(format!(
+                    "material_point.{path}: {}",
+                    e.into_inner().message().trim()
+                ))
+            })?;
+        crate::material_point::check(&cfg).map_err(|m| fail(format!("material_point.{m}")))?;
+        Ok(cfg)
+    }
+
+    /// Validates every point's scene (or material-point configuration) without running it.
     pub fn check(&self) -> Result<(), SweepError> {
         for p in &self.points {
-            self.scene(p)?;
+            if self.spec.case == Verification::MaterialPoint {
+                self.material_point(p)?;
+            } else {
+                self.scene(p)?;
+            }
         }
         Ok(())
     }
@@ -627,64 +704,77 @@ fn peak_rss_mib() -> Option<f64> {
 /// axis nor the sweep file sets them (default all cores). A run that fails or blows up is a
 /// result (error `NaN`, the reason kept); invalid scenes stop the sweep before anything runs.
 pub fn run(sweep: Sweep, out: &Path, threads: Option<usize>) -> Result<SweepRuns, SweepError> {
-    let scenes: Vec<Scene> = sweep
-        .points
-        .iter()
-        .map(|p| sweep.scene(p))
-        .collect::<Result<_, _>>()?;
+    let material_point = sweep.spec.case == Verification::MaterialPoint;
+    let mut scenes: Vec<Option<Scene>> = Vec::new();
+    let mut configs = Vec::new();
+    for p in &sweep.points {
+        if material_point {
+            configs.push(sweep.material_point(p)?);
+            scenes.push(None);
+        } else {
+            scenes.push(Some(sweep.scene(p)?));
+        }
+    }
     let dir = out.join(&sweep.name);
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut runs = Vec::new();
-    for (point, scene) in sweep.points.iter().zip(scenes) {
+    // Reference paths, shared by the points that differ only in increment and precision.
+    let mut references: Vec<(MaterialPointConfig, StressPath)> = Vec::new();
+    for (k, (point, scene)) in sweep.points.iter().zip(scenes).enumerate() {
         let threads = point
             .threads
             .or(sweep.spec.threads)
             .or(threads)
             .unwrap_or(all);
-        let case = scene.cases[0].clone();
-        let text = scene.source.text.clone();
-        let run_dir = dir.join(&point.label);
-        std::fs::create_dir_all(&run_dir)
-            .and_then(|_| std::fs::write(run_dir.join("scene.toml"), &text))
-            .map_err(|e| SweepError::Output(format!("{}: {e}", run_dir.display())))?;
         let measured = reset_peak_rss();
-        let t0 = Instant::now();
-        let kind = sweep.spec.case;
-        let measure = sweep.measure();
-        let result = run_listed(
-            scene,
-            &[(point.label.clone(), case)],
-            &dir,
-            Some(threads),
-            "pdsph sweep",
-            |r| {
-                Ok((
-                    kind.measure(measure, r)?,
-                    r.sim.reference().len(),
-                    r.summary.steps,
-                ))
-            },
-        );
-        let wall_s = t0.elapsed().as_secs_f64();
+        let (result, wall_s) = match scene {
+            None => material_point_run(&configs[k], &mut references),
+            Some(scene) => {
+                let case = scene.cases[0].clone();
+                let run_dir = dir.join(&point.label);
+                std::fs::create_dir_all(&run_dir)
+                    .and_then(|_| std::fs::write(run_dir.join("scene.toml"), &scene.source.text))
+                    .map_err(|e| SweepError::Output(format!("{}: {e}", run_dir.display())))?;
+                let t0 = Instant::now();
+                let kind = sweep.spec.case;
+                let measure = sweep.measure();
+                let result = run_listed(
+                    scene,
+                    &[(point.label.clone(), case)],
+                    &dir,
+                    Some(threads),
+                    "pdsph sweep",
+                    |r| {
+                        Ok((
+                            kind.measure(measure, r)?,
+                            r.sim.reference().len(),
+                            r.summary.steps,
+                        ))
+                    },
+                );
+                let wall_s = t0.elapsed().as_secs_f64();
+                (
+                    result.map(|r| r.results[0].1).map_err(|e| e.to_string()),
+                    wall_s,
+                )
+            }
+        };
         let peak_mib = if measured {
             peak_rss_mib().unwrap_or(f64::NAN)
         } else {
             f64::NAN
         };
         let m = match result {
-            Ok(r) => {
-                let (error, particles, steps) = r.results[0].1;
-                Measurement {
-                    point: point.clone(),
-                    error,
-                    wall_s,
-                    peak_mib,
-                    particles,
-                    steps,
-                    threads,
-                    failure: (!error.is_finite()).then(|| "the error is not finite".into()),
-                }
-            }
+            Ok((error, particles, steps)) => Measurement {
+                point: point.clone(),
+                error,
+                wall_s,
+                peak_mib,
+                particles,
+                steps,
+                threads,
+                failure: (!error.is_finite()).then(|| "the error is not finite".into()),
+            },
             Err(e) => Measurement {
                 point: point.clone(),
                 error: f64::NAN,
@@ -693,15 +783,15 @@ pub fn run(sweep: Sweep, out: &Path, threads: Option<usize>) -> Result<SweepRuns
                 particles: 0,
                 steps: 0,
                 threads,
-                failure: Some(e.to_string()),
+                failure: Some(e),
             },
         };
         println!(
-            "{} {:<40} error {:.3e}  {:8.2} s  {:7.1} MiB{}",
+            "{} {:<40} error {:.3e}  {:>9} s  {:7.1} MiB{}",
             sweep.name,
             point.label,
             m.error,
-            m.wall_s,
+            secs(m.wall_s),
             m.peak_mib,
             m.failure
                 .as_ref()
@@ -718,6 +808,45 @@ pub fn run(sweep: Sweep, out: &Path, threads: Option<usize>) -> Result<SweepRuns
         )));
     }
     Ok(SweepRuns { sweep, runs })
+}
+
+/// One material-point run: its (error, particles = 1, steps) and its wall time, the mean over
+/// repeats of at least 50 ms in all (one update takes microseconds). The f64 reference of the
+/// same path and material is computed once and kept in `references`.
+fn material_point_run(
+    cfg: &MaterialPointConfig,
+    references: &mut Vec<(MaterialPointConfig, StressPath)>,
+) -> (Result<(f64, usize, u64), String>, f64) {
+    use crate::material_point::{path_error, reference_path, stress_path};
+    let key = |c: &MaterialPointConfig| {
+        let mut c = c.clone();
+        c.increment = 0.0;
+        c.precision = String::new();
+        c
+    };
+    let reference = match references.iter().find(|(c, _)| *c == key(cfg)) {
+        Some((_, r)) => r.clone(),
+        None => match reference_path(cfg) {
+            Ok(r) => {
+                references.push((key(cfg), r.clone()));
+                r
+            }
+            Err(e) => return (Err(e), 0.0),
+        },
+    };
+    let t0 = Instant::now();
+    let mut repeats = 0u32;
+    let mut path = Vec::new();
+    while repeats == 0 || t0.elapsed().as_secs_f64() < 0.05 {
+        path = match stress_path(cfg) {
+            Ok(p) => p,
+            Err(e) => return (Err(e), t0.elapsed().as_secs_f64()),
+        };
+        repeats += 1;
+    }
+    let wall_s = t0.elapsed().as_secs_f64() / f64::from(repeats);
+    let steps = path.len() as u64 - 1;
+    (Ok((path_error(&path, &reference), 1, steps)), wall_s)
 }
 
 /// The indices of the runs on the Pareto front of (wall time, error): sorted by wall time,
@@ -807,33 +936,36 @@ pub fn observed_orders(runs: &SweepRuns) -> Vec<Order> {
 
 fn provenance(runs: &SweepRuns) -> Provenance {
     let first = runs.runs.first();
-    let precision = if runs
+    let swept = runs
         .sweep
         .spec
         .axes
         .iter()
-        .any(|a| a.key.as_deref() == Some("precision"))
-    {
-        "swept".to_string()
-    } else {
-        runs.sweep
-            .scene(&runs.sweep.points[0])
-            .map(|s| s.cases[0].scene.precision.name().to_string())
-            .unwrap_or_default()
-    };
-    let (dimension, pipeline) = runs
-        .sweep
-        .scene(&runs.sweep.points[0])
-        .map(|s| {
+        .any(|a| a.key.as_deref().is_some_and(|k| k == "precision"));
+    let scene = runs.sweep.scene(&runs.sweep.points[0]).ok();
+    let (precision, dimension, pipeline) = match &scene {
+        Some(s) => {
             let c = &s.cases[0].scene;
-            (c.dimension, Pipeline::of(c).labels())
-        })
-        .unwrap_or_default();
+            (
+                c.precision.name().to_string(),
+                c.dimension,
+                Pipeline::of(c).labels(),
+            )
+        }
+        None => (
+            runs.sweep
+                .material_point(&runs.sweep.points[0])
+                .map(|c| c.precision)
+                .unwrap_or_default(),
+            3,
+            vec!["material point".to_string()],
+        ),
+    };
     Provenance::new(
         "pdsph sweep",
         &runs.sweep.source,
         None,
-        &precision,
+        if swept { "swept" } else { &precision },
         dimension,
         first.map_or(1, |m| m.threads),
         pipeline,
@@ -899,6 +1031,15 @@ fn cost_plot(runs: &SweepRuns) -> LinePlot {
     }
 }
 
+/// Seconds with three significant digits (a material point takes microseconds).
+fn secs(t: f64) -> String {
+    if t < 0.1 {
+        format!("{t:.2e}")
+    } else {
+        format!("{t:.2}")
+    }
+}
+
 fn percent(e: f64) -> String {
     if e >= 1e-3 {
         format!("{:.3} %", 100.0 * e)
@@ -920,12 +1061,17 @@ pub fn report(runs: &SweepRuns, assets: &str) -> String {
     }
     let _ = writeln!(
         s,
-        "Sweep file `{}` (verification `{}`, base scene `{}`); error: {}. \
+        "Sweep file `{}` (verification `{}`, base {}); error: {}. \
          Wall time is the whole run (generation, build, solve, outputs); peak memory is the \
          process's resident high-water mark during the run. Data: [`{name}.csv`]({assets}/{name}.csv).\n",
         sw.file.display(),
         spec.case.name(),
-        sw.scene_path.display(),
+        sw.scene_path
+            .as_ref()
+            .map_or("configuration `[material_point]`".to_string(), |p| format!(
+                "scene `{}`",
+                p.display()
+            )),
         sw.error_meaning(),
         name = sw.name,
     );
@@ -950,10 +1096,10 @@ pub fn report(runs: &SweepRuns, assets: &str) -> String {
         };
         let _ = writeln!(
             s,
-            "{row} {} | {} | {err} | {:.2} | {:.0} | {} |",
+            "{row} {} | {} | {err} | {} | {:.0} | {} |",
             m.particles,
             m.steps,
-            m.wall_s,
+            secs(m.wall_s),
             m.peak_mib,
             if front.contains(&i) { "●" } else { "" }
         );
@@ -1002,10 +1148,10 @@ pub fn report(runs: &SweepRuns, assets: &str) -> String {
             Some(m) => {
                 let _ = writeln!(
                     s,
-                    "- **For an error of {} or less** use {}: it costs {:.2} s and {:.0} MiB (error {}).",
+                    "- **For an error of {} or less** use {}: it costs {} s and {:.0} MiB (error {}).",
                     percent(t),
                     describe(m),
-                    m.wall_s,
+                    secs(m.wall_s),
                     m.peak_mib,
                     percent(m.error)
                 );
@@ -1019,11 +1165,11 @@ pub fn report(runs: &SweepRuns, assets: &str) -> String {
                 if let Some(m) = most {
                     let _ = writeln!(
                         s,
-                        "- **No run reached {}**; the most accurate, {}, gave {} in {:.2} s.",
+                        "- **No run reached {}**; the most accurate, {}, gave {} in {} s.",
                         percent(t),
                         describe(m),
                         percent(m.error),
-                        m.wall_s
+                        secs(m.wall_s)
                     );
                 }
             }

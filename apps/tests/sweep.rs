@@ -166,3 +166,81 @@ fn bad_sweep_files_name_the_field_and_what_was_expected() {
         assert_eq!(e.exit_code(), code, "{msg}");
     }
 }
+
+#[test]
+fn a_material_point_sweep_converges_at_first_order_in_simple_shear() {
+    let dir = tmp("mp");
+    let f = dir.join("mp.toml");
+    std::fs::write(
+        &f,
+        r#"
+case = "material-point"
+convergence = "increment"
+[material_point]
+path = "simple_shear"
+strain = 0.02
+reference_increment = 1e-5
+[material_point.material]
+dilation_angle = 0.0
+[[axis]]
+name = "increment"
+key = "increment"
+values = [1e-3, 5e-4]
+"#,
+    )
+    .unwrap();
+    let sweep = Sweep::load(&f).unwrap();
+    sweep.check().unwrap();
+    let runs = run(sweep, &dir.join("out"), Some(1)).unwrap();
+    for m in &runs.runs {
+        assert!(m.failure.is_none(), "{:?}", m.failure);
+        assert_eq!(m.particles, 1);
+    }
+    assert_eq!((runs.runs[0].steps, runs.runs[1].steps), (20, 40));
+    // The return mapping is backward Euler: first order in the strain increment along a path
+    // whose principal frame rotates (the measured order is 1.00; the bound leaves room for
+    // the reference's own error at 1e-5, 2 % of the finer run's).
+    let orders = observed_orders(&runs);
+    assert!(
+        (0.9..1.1).contains(&orders[0].order),
+        "order {}",
+        orders[0].order
+    );
+}
+
+#[test]
+fn bad_material_point_sweeps_name_the_field() {
+    let dir = tmp("mpbad");
+    let cases: &[(&str, &str)] = &[
+        (
+            "[material_point]\nincrement = -1.0\n",
+            "material_point.increment: -1",
+        ),
+        ("[material_point]\nstrian = 0.1\n", "unknown field `strian`"),
+        (
+            "[material_point]\nconfining_pressure = -1.0\n",
+            "material_point.confining_pressure",
+        ),
+        (
+            "[material_point.material]\npoisson_ratio = 0.5\n",
+            "material_point.material: poisson_ratio",
+        ),
+        (
+            "scene = \"x.toml\"\n",
+            "scene: the material point runs no scene",
+        ),
+    ];
+    for (body, needle) in cases {
+        let f = dir.join("mp.toml");
+        std::fs::write(
+            &f,
+            format!(
+                "case = \"material-point\"\n{body}[[axis]]\nname = \"p\"\nkey = \"precision\"\nvalues = [\"f64\"]\n"
+            ),
+        )
+        .unwrap();
+        let e = Sweep::load(&f).and_then(|s| s.check()).unwrap_err();
+        assert!(e.to_string().contains(needle), "{body}→ {e}");
+        assert_eq!(e.exit_code(), 2);
+    }
+}

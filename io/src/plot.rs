@@ -267,11 +267,19 @@ fn write_rendered(
     let mut enc = png::Encoder::new(std::io::BufWriter::new(file), size.0, size.1);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
-    enc.add_text_chunk("Title".into(), plot.title.clone())
-        .map_err(|e| io(e.to_string()))?;
+    // tEXt holds Latin-1 only; other text (a title with "10⁴", a path) goes to an iTXt chunk
+    // (UTF-8).
+    let mut text = |key: String, value: String| {
+        if value.chars().all(|c| u32::from(c) < 256) {
+            enc.add_text_chunk(key, value)
+        } else {
+            enc.add_itxt_chunk(key, value)
+        }
+        .map_err(|e| io(e.to_string()))
+    };
+    text("Title".into(), plot.title.clone())?;
     for (k, v) in provenance.pairs() {
-        enc.add_text_chunk(format!("pdsph:{k}"), v)
-            .map_err(|e| io(e.to_string()))?;
+        text(format!("pdsph:{k}"), v)?;
     }
     let mut w = enc.write_header().map_err(|e| io(e.to_string()))?;
     w.write_image_data(&buf).map_err(|e| io(e.to_string()))?;
