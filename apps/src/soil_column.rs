@@ -1,7 +1,8 @@
 //! The soil column of Sec. 5.1 as the driver runs it: what the `soil-column` binary and
 //! `pdsph sweep` read from a finished case — the top set's reference height, its displacement
 //! history, the p-wave modulus M = E(1 − ν)/((1 + ν)(1 − 2ν)) and the top pressure — and the
-//! static error against the confined compression u = p z / M (PAPER-NOTES).
+//! static error against the confined compression u = p z / M (PAPER-NOTES), and the undamped
+//! step response against its exact overshoot 2 p H / M and period 4 H / c_p.
 
 use crate::driver::RunError;
 use crate::driver::cases::{CaseRun, series_column};
@@ -80,4 +81,90 @@ pub fn static_error(r: &CaseRun<'_>) -> Result<(f64, f64, f64), RunError> {
     let u_top = rows.last().map_or(f64::NAN, |x| x.2);
     let exact = top_pressure(&r.case.scene)? * z / p_wave_modulus(&r.case.scene)?;
     Ok((z, u_top, u_top / exact - 1.0))
+}
+
+/// The undamped step response of the confined column: the top between 0 and 2 p H / M with
+/// period 4 H / c_p, c_p = √(M/ρ).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepResponse {
+    /// The largest downward displacement of the top set.
+    pub u_max: f64,
+    /// 2 p H / M.
+    pub u_max_exact: f64,
+    /// The measured period (NaN if the record holds fewer than two upward crossings of the
+    /// static value).
+    pub period: f64,
+    /// 4 H / c_p.
+    pub period_exact: f64,
+}
+
+impl StepResponse {
+    /// u_max / (2 p H / M) − 1.
+    pub fn amplitude_error(&self) -> f64 {
+        self.u_max / self.u_max_exact - 1.0
+    }
+
+    /// period / (4 H / c_p) − 1.
+    pub fn period_error(&self) -> f64 {
+        self.period / self.period_exact - 1.0
+    }
+}
+
+/// The step response of a column scene from its top set's (time, downward displacement)
+/// `history` and the column's height H. The period is measured between the first and the last
+/// upward crossings of the static value p H / M (linear interpolation), each counted once the
+/// top has been below half that value since the previous one.
+pub fn step_response(
+    s: &sm::SceneFile,
+    history: &[(f64, f64)],
+    height: f64,
+) -> Result<StepResponse, RunError> {
+    let load = top_pressure(s)?;
+    let m = p_wave_modulus(s)?;
+    let rho = s
+        .materials
+        .iter()
+        .next()
+        .and_then(|(_, m)| m.reference_density())
+        .ok_or_else(|| output("materials: the column's material has no density"))?;
+    let c = (m / rho).sqrt();
+    let u_max = history
+        .iter()
+        .map(|p| p.1)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mid = load * height / m;
+    // A crossing counts only after the top has come back below half the static value, so
+    // that high-frequency ripple (zero-energy modes of an unstabilised body) riding on the
+    // wave near p H / M does not add crossings and shorten the period.
+    let mut ups = Vec::new();
+    let mut armed = true;
+    for w in history.windows(2) {
+        if armed && w[0].1 < mid && w[1].1 >= mid {
+            ups.push(w[0].0 + (mid - w[0].1) / (w[1].1 - w[0].1) * (w[1].0 - w[0].0));
+            armed = false;
+        }
+        if w[1].1 < 0.5 * mid {
+            armed = true;
+        }
+    }
+    let period = if ups.len() >= 2 {
+        (ups[ups.len() - 1] - ups[0]) / (ups.len() - 1) as f64
+    } else {
+        f64::NAN
+    };
+    Ok(StepResponse {
+        u_max,
+        u_max_exact: 2.0 * load * height / m,
+        period,
+        period_exact: 4.0 * height / c,
+    })
+}
+
+/// The step response of a finished dynamic column case.
+pub fn dynamic_response(r: &CaseRun<'_>) -> Result<StepResponse, RunError> {
+    let history: Vec<(f64, f64)> = sinking(r, "loads.top")?
+        .into_iter()
+        .map(|(_, t, u)| (t, u))
+        .collect();
+    step_response(&r.case.scene, &history, heights(r, "loads.top")?.1)
 }

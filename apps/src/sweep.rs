@@ -35,7 +35,9 @@
 //!
 //! The verifications ([`Verification`]) and their error measures (`error = "…"`, the first is
 //! the default): `soil-column` — `linear`, |u_top / (p z / M) − 1| of the top set (Sec. 5.1),
-//! or `finite_strain`, against our formulation's own exact (1 − e^(−p/M)) z; `sod` — `l1_rho`,
+//! or `finite_strain`, against our formulation's own exact (1 − e^(−p/M)) z;
+//! `soil-column-dynamic` — `period`, |T / (4 H / c_p) − 1| of the undamped step response, or
+//! `amplitude`, |u_max / (2 p H / M) − 1|; `sod` — `l1_rho`,
 //! `l1_u`, `l1_p`, the L1 errors against the exact Riemann solution, normalised by the initial
 //! state's L1 norm over the tube (by |u*| × length for u); `gas-ball` — `energy`, the largest
 //! relative drift of total energy; `material-point` — `path_stress`, a Drucker–Prager point
@@ -107,6 +109,9 @@ impl SweepError {
 pub enum Verification {
     /// The confined soil column of Sec. 5.1: |u_top / (p z / M) − 1| of the `loads.top` set.
     SoilColumn,
+    /// The confined column under an undamped step load: the period error against 4 H / c_p
+    /// (or the overshoot's against 2 p H / M).
+    SoilColumnDynamic,
     /// A 1D Riemann problem of two ideal-gas bodies: the L1 error of ρ against the exact
     /// solution over the L1 norm of the exact ρ.
     Sod,
@@ -122,6 +127,7 @@ impl Verification {
     pub fn name(self) -> &'static str {
         match self {
             Verification::SoilColumn => "soil-column",
+            Verification::SoilColumnDynamic => "soil-column-dynamic",
             Verification::Sod => "sod",
             Verification::GasBall => "gas-ball",
             Verification::MaterialPoint => "material-point",
@@ -132,6 +138,7 @@ impl Verification {
     pub fn measures(self) -> &'static [&'static str] {
         match self {
             Verification::SoilColumn => &["linear", "finite_strain"],
+            Verification::SoilColumnDynamic => &["period", "amplitude"],
             Verification::Sod => &["l1_rho", "l1_u", "l1_p"],
             Verification::GasBall => &["energy"],
             Verification::MaterialPoint => &["path_stress"],
@@ -145,6 +152,10 @@ impl Verification {
                 "|u_top / ((1 − exp(−p/M)) z) − 1| of the top set"
             }
             (Verification::SoilColumn, _) => "|u_top / (p z / M) − 1| of the top set",
+            (Verification::SoilColumnDynamic, "amplitude") => "|u_max / (2 p H / M) − 1|",
+            (Verification::SoilColumnDynamic, _) => {
+                "|T / (4 H / c_p) − 1| of the top's oscillation"
+            }
             (Verification::Sod, "l1_u") => "L1 error of u / (|u*| × tube length)",
             (Verification::Sod, "l1_p") => "L1 error of p / L1 norm of the exact p",
             (Verification::Sod, _) => "L1 error of ρ / L1 norm of the exact ρ",
@@ -170,6 +181,14 @@ impl Verification {
                 } else {
                     Ok(linear.abs())
                 }
+            }
+            Verification::SoilColumnDynamic => {
+                let resp = crate::soil_column::dynamic_response(r)?;
+                Ok(if measure == "amplitude" {
+                    resp.amplitude_error().abs()
+                } else {
+                    resp.period_error().abs()
+                })
             }
             Verification::Sod => {
                 let (cfg, _) = crate::shock_tube::problem(r.case).map_err(RunError::Output)?;

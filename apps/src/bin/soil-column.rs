@@ -31,7 +31,9 @@
 use clap::Parser;
 use pdsph_apps::driver::RunError;
 use pdsph_apps::driver::cases::{CaseRun, CasesError, SceneRuns, run_listed, series_column};
-use pdsph_apps::soil_column::{heights, p_wave_modulus, sinking, static_error, top_pressure};
+use pdsph_apps::soil_column::{
+    StepResponse, heights, p_wave_modulus, sinking, static_error, step_response, top_pressure,
+};
 use pdsph_io::csv::SeriesWriter;
 use pdsph_io::plot::{LinePlot, Series, Style, write_png};
 use pdsph_io::provenance::Provenance;
@@ -424,38 +426,12 @@ fn dynamic_part(cli: &Cli) -> Result<(), Error> {
     for ((_, r), case) in runs.results.iter().zip(runs.scene.runs()) {
         let s = &case.scene;
         let load = top_pressure(s)?;
-        let m = p_wave_modulus(s)?;
-        let rho = s
-            .materials
-            .iter()
-            .next()
-            .unwrap()
-            .1
-            .reference_density()
-            .unwrap();
-        let c = (m / rho).sqrt();
-        let h = r.height;
-        let u_max_exact = 2.0 * load * h / m;
-        let period_exact = 4.0 * h / c;
-        let u_max = r
-            .history
-            .iter()
-            .map(|p| p.1)
-            .fold(f64::NEG_INFINITY, f64::max);
-        // The period from the times the top passes its static value going up, the first
-        // and the last such crossings of the record (linear interpolation).
-        let mid = load * h / m;
-        let ups: Vec<f64> = r
-            .history
-            .windows(2)
-            .filter(|w| w[0].1 < mid && w[1].1 >= mid)
-            .map(|w| w[0].0 + (mid - w[0].1) / (w[1].1 - w[0].1) * (w[1].0 - w[0].0))
-            .collect();
-        let period = if ups.len() >= 2 {
-            (ups[ups.len() - 1] - ups[0]) / (ups.len() - 1) as f64
-        } else {
-            f64::NAN
-        };
+        let StepResponse {
+            u_max,
+            u_max_exact,
+            period,
+            period_exact,
+        } = step_response(s, &r.history, r.height)?;
         table.row(&[
             load,
             u_max,
