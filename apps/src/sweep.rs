@@ -15,6 +15,7 @@
 //! title = "Sod shock tube"
 //! convergence = "spacing"                  # observed orders along this (numeric) axis
 //! targets = [0.01, 0.005]                  # "for this error use …" in the report
+//! problem = []                             # axes that define the problem, not a choice
 //! remove = ["output.plots"]                # keys dropped from the scene
 //! [fixed]                                  # keys set in every point
 //! "time.cfl" = 0.3
@@ -248,6 +249,10 @@ pub struct SweepFile {
     /// Error targets for the report's recommendations.
     #[serde(default)]
     pub targets: Vec<f64>,
+    /// Axes that define the problem rather than a choice of method (a strain path, an
+    /// equation of state): Pareto fronts and recommendations are made per problem.
+    #[serde(default)]
+    pub problem: Vec<String>,
     /// Worker threads when no axis sets them (default: the command's `--threads`, else all
     /// cores).
     #[serde(default)]
@@ -489,6 +494,18 @@ impl Sweep {
             if a.values.iter().any(|v| !number(v).is_some_and(|x| x > 0.0)) {
                 return Err(input(format!(
                     "convergence: axis {c:?} needs positive numeric values"
+                )));
+            }
+        }
+        for (i, p) in spec.problem.iter().enumerate() {
+            if !spec.axes.iter().any(|a| &a.name == p) {
+                return Err(input(format!(
+                    "problem[{i}]: {p:?} is not the name of an axis"
+                )));
+            }
+            if spec.convergence.as_ref() == Some(p) {
+                return Err(input(format!(
+                    "problem[{i}]: {p:?} is the convergence axis (a choice of resolution, not a problem)"
                 )));
             }
         }
@@ -891,6 +908,43 @@ pub fn pareto_front(runs: &[Measurement]) -> Vec<usize> {
     front
 }
 
+/// The problem a run solves: the labels of the sweep's `problem` axes, `-`-joined (empty when
+/// every axis is a choice).
+pub fn problem_of(spec: &SweepFile, m: &Measurement) -> String {
+    spec.axes
+        .iter()
+        .zip(&m.point.choices)
+        .filter(|(a, _)| spec.problem.contains(&a.name))
+        .map(|(_, c)| c.as_str())
+        .collect::<Vec<_>>()
+        .join("-")
+}
+
+/// The problems of a sweep in order of first appearance, each with the indices of its runs.
+pub fn problems(runs: &SweepRuns) -> Vec<(String, Vec<usize>)> {
+    let mut out: Vec<(String, Vec<usize>)> = Vec::new();
+    for (i, m) in runs.runs.iter().enumerate() {
+        let p = problem_of(&runs.sweep.spec, m);
+        match out.iter_mut().find(|(q, _)| *q == p) {
+            Some((_, v)) => v.push(i),
+            None => out.push((p, vec![i])),
+        }
+    }
+    out
+}
+
+/// The Pareto front of each problem ([`pareto_front`] within it), as indices of the runs.
+pub fn pareto_fronts(runs: &SweepRuns) -> Vec<(String, Vec<usize>)> {
+    problems(runs)
+        .into_iter()
+        .map(|(p, idx)| {
+            let sub: Vec<Measurement> = idx.iter().map(|&i| runs.runs[i].clone()).collect();
+            let front = pareto_front(&sub).into_iter().map(|k| idx[k]).collect();
+            (p, front)
+        })
+        .collect()
+}
+
 /// One observed order of convergence: between two runs that differ only on the convergence
 /// axis.
 #[derive(Clone, Debug, PartialEq)]
@@ -1029,14 +1083,20 @@ fn cost_plot(runs: &SweepRuns) -> LinePlot {
             }),
         }
     }
-    series.push(Series {
-        label: "Pareto front".into(),
-        points: pareto_front(&runs.runs)
-            .into_iter()
-            .map(|i| (runs.runs[i].wall_s, runs.runs[i].error))
-            .collect(),
-        style: Style::Line,
-    });
+    for (p, front) in pareto_fronts(runs) {
+        series.push(Series {
+            label: if p.is_empty() {
+                "Pareto front".into()
+            } else {
+                format!("Pareto front: {p}")
+            },
+            points: front
+                .into_iter()
+                .map(|i| (runs.runs[i].wall_s, runs.runs[i].error))
+                .collect(),
+            style: Style::Line,
+        });
+    }
     LinePlot {
         title: runs
             .sweep
@@ -1085,16 +1145,19 @@ pub fn report(runs: &SweepRuns, assets: &str) -> String {
          process's resident high-water mark during the run. Data: [`{name}.csv`]({assets}/{name}.csv).\n",
         sw.file.display(),
         spec.case.name(),
-        sw.scene_path
+        spec.scene
             .as_ref()
             .map_or("configuration `[material_point]`".to_string(), |p| format!(
-                "scene `{}`",
+                "scene `{}` (relative to the sweep file)",
                 p.display()
             )),
         sw.error_meaning(),
         name = sw.name,
     );
-    let front = pareto_front(&runs.runs);
+    let front: Vec<usize> = pareto_fronts(runs)
+        .into_iter()
+        .flat_map(|(_, f)| f)
+        .collect();
     let mut header = String::from("|");
     let mut rule = String::from("|");
     for a in &spec.axes {
@@ -1149,47 +1212,51 @@ pub fn report(runs: &SweepRuns, assets: &str) -> String {
         }
         s.push('\n');
     }
-    for &t in &spec.targets {
-        let best = runs
-            .runs
+    let describe = |m: &Measurement| {
+        spec.axes
             .iter()
-            .filter(|m| m.failure.is_none() && m.error <= t)
-            .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
-        let describe = |m: &Measurement| {
-            spec.axes
-                .iter()
-                .zip(&m.point.choices)
-                .map(|(a, c)| format!("{} = {c}", a.name))
-                .collect::<Vec<_>>()
-                .join(", ")
+            .zip(&m.point.choices)
+            .filter(|(a, _)| !spec.problem.contains(&a.name))
+            .map(|(a, c)| format!("{} = {c}", a.name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    for (problem, idx) in problems(runs) {
+        if !problem.is_empty() && !spec.targets.is_empty() {
+            let _ = writeln!(s, "\nProblem {problem}:\n");
+        }
+        let ok = || {
+            idx.iter()
+                .map(|&i| &runs.runs[i])
+                .filter(|m| m.failure.is_none())
         };
-        match best {
-            Some(m) => {
-                let _ = writeln!(
-                    s,
-                    "- **For an error of {} or less** use {}: it costs {} s and {:.0} MiB (error {}).",
-                    percent(t),
-                    describe(m),
-                    secs(m.wall_s),
-                    m.peak_mib,
-                    percent(m.error)
-                );
-            }
-            None => {
-                let most = runs
-                    .runs
-                    .iter()
-                    .filter(|m| m.failure.is_none())
-                    .min_by(|a, b| a.error.total_cmp(&b.error));
-                if let Some(m) = most {
+        for &t in &spec.targets {
+            let best = ok()
+                .filter(|m| m.error <= t)
+                .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s));
+            match best {
+                Some(m) => {
                     let _ = writeln!(
                         s,
-                        "- **No run reached {}**; the most accurate, {}, gave {} in {} s.",
+                        "- **For an error of {} or less** use {}: it costs {} s and {:.0} MiB (error {}).",
                         percent(t),
                         describe(m),
-                        percent(m.error),
-                        secs(m.wall_s)
+                        secs(m.wall_s),
+                        m.peak_mib,
+                        percent(m.error)
                     );
+                }
+                None => {
+                    if let Some(m) = ok().min_by(|a, b| a.error.total_cmp(&b.error)) {
+                        let _ = writeln!(
+                            s,
+                            "- **No run reached {}**; the most accurate, {}, gave {} in {} s.",
+                            percent(t),
+                            describe(m),
+                            percent(m.error),
+                            secs(m.wall_s)
+                        );
+                    }
                 }
             }
         }
