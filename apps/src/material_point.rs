@@ -244,3 +244,27 @@ pub fn check(cfg: &MaterialPointConfig) -> Result<(), String> {
         .map(|_| ())
         .map_err(|e| format!("material: {e}"))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_path_error_interpolates_the_reference_at_the_checkpoints() {
+        // A reference linear in strain, σ = −ε I × 1e8, sampled every 1e-4 up to 0.02, and a
+        // run of 10 steps: exact at every checkpoint, so the error is round-off.
+        let sigma = |e: f64| Matrix3::identity() * (-1e8 * e);
+        let reference: StressPath = (0..=200)
+            .map(|k| (k as f64 * 1e-4, sigma(k as f64 * 1e-4)))
+            .collect();
+        let run: StressPath = (0..=10)
+            .map(|k| (k as f64 * 2e-3, sigma(k as f64 * 2e-3)))
+            .collect();
+        assert!(path_error(&run, &reference) < 1e-12);
+        // A run off by 1 % of the largest stress at its last checkpoint only.
+        let mut off = run.clone();
+        off[10].1 += Matrix3::identity() * (0.01 * sigma(0.02).norm() / 3f64.sqrt());
+        let e = path_error(&off, &reference);
+        assert!((e - 0.01).abs() < 1e-12, "{e}");
+    }
+}

@@ -572,12 +572,17 @@ pub fn verify(r: &CaseRun<'_>, cfg: &ShockTubeConfig) -> Result<ShockTubeRun, Dr
     };
     let exact = compare(cfg, gamma, &profile).map_err(|e| DriverError::Output(e.to_string()))?;
     let energy = crate::driver::cases::series_column(&r.dir, "energy_balance")?;
+    let (Some(&e_first), Some(&e_last)) = (energy.first(), energy.last()) else {
+        return Err(DriverError::Output(
+            "series.csv has no energy_balance rows".into(),
+        ));
+    };
     Ok(ShockTubeRun {
         n: m.len(),
         steps: r.summary.steps,
         wall_s: r.summary.wall_s,
         profile,
-        energy_drift: (energy[energy.len() - 1] - energy[0]) / energy[0],
+        energy_drift: (e_last - e_first) / e_first,
         exact: Some(exact),
     })
 }

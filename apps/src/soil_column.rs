@@ -113,7 +113,9 @@ impl StepResponse {
 /// The step response of a column scene from its top set's (time, downward displacement)
 /// `history` and the column's height H. The period is measured between the first and the last
 /// upward crossings of the static value p H / M (linear interpolation), each counted once the
-/// top has been below half that value since the previous one.
+/// top has been below half that value since the previous one. (A cycle whose minimum stays
+/// above half the static value — strong damping — is then not counted: the undamped column
+/// swings between 0 and 2 p H / M, and a damped one's period is not what this measures.)
 pub fn step_response(
     s: &sm::SceneFile,
     history: &[(f64, f64)],
@@ -167,4 +169,46 @@ pub fn dynamic_response(r: &CaseRun<'_>) -> Result<StepResponse, RunError> {
         .map(|(_, t, u)| (t, u))
         .collect();
     step_response(&r.case.scene, &history, heights(r, "loads.top")?.1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ripple_near_the_static_value_does_not_shorten_the_period() {
+        // u = (1 − cos ωt) u_s plus a fast ripple of 5 % of u_s: the ripple crosses u_s
+        // several times per period, the slow wave once.
+        let text = "schema = 1\nname = \"c\"\nprecision = \"f64\"\ndimension = 3\n[lattice]\nspacing = 0.5\n\
+            [materials.soil.elastic]\ndensity = 1800.0\nyoungs_modulus = 1e8\npoisson_ratio = 0.25\n\
+            [bodies.b]\nmaterial = \"soil\"\ngeometry = { box = { min = [0.0, 0.0, 0.0], max = [1.0, 1.0, 10.0] } }\nhorizon_ratio = 2.015\n\
+            [loads.top]\nregion = { box = { min = [-inf, -inf, 9.5], max = [inf, inf, inf] } }\n\
+            kind = { pressure = { magnitude = 1000.0, direction = [0.0, 0.0, -1.0], area = 1.0 } }\n\
+            [solver.explicit]\n[time]\ndt = 1e-4\nend_time = 1.0\n";
+        let scene = pdsph_io::scene::Scene::from_source(pdsph_io::scene::SceneSource::from_text(
+            "c.toml", text,
+        ))
+        .unwrap();
+        let s = &scene.cases[0].scene;
+        let (h, m) = (10.0, p_wave_modulus(s).unwrap());
+        let u_s = 1000.0 * h / m;
+        let period = 4.0 * h / (m / 1800.0f64).sqrt();
+        let w = 2.0 * std::f64::consts::PI / period;
+        let history: Vec<(f64, f64)> = (0..=20_000)
+            .map(|k| {
+                let t = k as f64 * 5e-5;
+                (t, u_s * (1.0 - (w * t).cos() + 0.05 * (37.0 * w * t).sin()))
+            })
+            .collect();
+        let r = step_response(s, &history, h).unwrap();
+        // At a crossing the slow wave rises at u_s ω, so a ripple of 0.05 u_s moves it by at
+        // most 0.05/ω = 0.8 % of a period; the period is measured over the six periods
+        // between the first and the last crossing, so within 2 × 0.8 % / 6 < 1 %.
+        assert!(
+            r.period_error().abs() < 1e-2,
+            "period error {}",
+            r.period_error()
+        );
+        assert!((r.u_max / (2.0 * u_s) - 1.0).abs() < 0.05);
+    }
 }

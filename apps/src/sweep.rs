@@ -46,15 +46,26 @@
 //! `[material_point]` table is the base and axis keys are relative to it).
 //!
 //! Outputs ([`write_outputs`]): `OUT/<sweep>.csv` with the header
-//! `case,<one column per axis>,error,wall_s,peak_mib` (a failed run has `nan` error; why it
+//! `case,<one column per axis>,error,wall_s,peak_mib` (a failed run has `NaN` error; why it
 //! failed is printed and in the report), `OUT/<sweep>.png` (error against wall time on log–log
 //! axes, the Pareto front marked) and, with `--report FILE`, the accuracy–cost report
 //! ([`report`]): tables, plots, observed orders and a recommendation per target, with the PNG
 //! and CSV copied beside it.
 //!
 //! Peak memory: on Linux the kernel's high-water mark of the process is reset before each run
-//! (`/proc/self/clear_refs`, value 5) and read after it (`VmHWM`), so each run's peak includes
-//! the process's own baseline (a few MiB) but not the earlier runs'. Elsewhere it is `nan`.
+//! (`/proc/self/clear_refs`, value 5) and read after it (`VmHWM`). The reset sets the mark to
+//! the *current* resident size, which includes the process's baseline and whatever the
+//! allocator kept from earlier runs, so a run's figure is an upper bound of its own peak that
+//! can creep along a sweep; to measure one choice alone, sweep it alone. Elsewhere it is
+//! `NaN`. Wall time is the whole run as the driver does it, including the verification's own
+//! reading of the outputs (the soil column regenerates its particles to find the top set's
+//! height: a fraction of a second at 5,120 particles).
+//!
+//! Keys in `[fixed]` must be quoted when dotted (`"time.cfl" = 0.3`): unquoted, TOML reads
+//! `time.cfl` as a table `time = { cfl = … }`, which would replace the scene's whole `[time]`;
+//! a `fixed` table that would drop keys of the scene's table is refused. The convergence axis
+//! holds a size h (larger is coarser: a spacing, an increment), each value once. `scale` writes
+//! floats.
 
 use crate::driver::RunError;
 use crate::driver::cases::{CaseRun, max_relative_drift, run_listed};
@@ -158,7 +169,7 @@ impl Verification {
                 "|T / (4 H / c_p) − 1| of the top's oscillation"
             }
             (Verification::Sod, "l1_u") => "L1 error of u / (|u*| × tube length)",
-            (Verification::Sod, "l1_p") => "L1 error of p / L1 norm of the exact p",
+            (Verification::Sod, "l1_p") => "L1 error of p / initial ∫ p dx",
             (Verification::Sod, _) => "L1 error of ρ / L1 norm of the exact ρ",
             (Verification::GasBall, _) => "largest |E(t) − E(0)| / E(0)",
             (Verification::MaterialPoint, _) => {
@@ -362,6 +373,16 @@ fn set_key(doc: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), S
     Ok(())
 }
 
+/// The value at the dotted `key` of `doc`, if any.
+fn get_key<'a>(doc: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
+    let mut parts = key.split('.');
+    let mut v = doc.get(parts.next()?)?;
+    for p in parts {
+        v = v.as_table()?.get(p)?;
+    }
+    Some(v)
+}
+
 /// Removes the dotted `key` of `doc`; it must exist.
 fn remove_key(doc: &mut toml::Table, key: &str) -> Result<(), String> {
     let parts: Vec<&str> = key.split('.').collect();
@@ -451,18 +472,50 @@ impl Sweep {
                     "expected exactly one of key, keys, scale or threads = true (what the values set)",
                 ));
             }
-            if let Some(l) = &a.labels {
-                if l.len() != a.values.len() {
-                    return Err(at(&format!(
-                        "labels: {} labels for {} values (expected one per value)",
-                        l.len(),
-                        a.values.len()
-                    )));
-                }
-            } else if let Some(k) = a.values.iter().position(|v| value_label(v).is_none()) {
+            if let Some(l) = &a.labels
+                && l.len() != a.values.len()
+            {
+                return Err(at(&format!(
+                    "labels: {} labels for {} values (expected one per value)",
+                    l.len(),
+                    a.values.len()
+                )));
+            }
+            if a.labels.is_none()
+                && let Some(k) = a.values.iter().position(|v| value_label(v).is_none())
+            {
                 return Err(at(&format!(
                     "values[{k}]: a table or array needs labels (expected labels = [..])"
                 )));
+            }
+            let labels: Vec<String> = a
+                .values
+                .iter()
+                .enumerate()
+                .map(|(k, v)| {
+                    a.labels
+                        .as_ref()
+                        .map(|l| l[k].clone())
+                        .or_else(|| value_label(v))
+                        .unwrap_or_default()
+                })
+                .collect();
+            for (k, l) in labels.iter().enumerate() {
+                // Labels name folders and fill CSV cells.
+                if l.is_empty()
+                    || l == "."
+                    || l == ".."
+                    || l.contains(['/', '\\', ',', '"', '\n', '\r'])
+                {
+                    return Err(at(&format!(
+                        "labels[{k}]: {l:?} (expected a non-empty label without / \\ , \" or a line break, usable as a folder name and a CSV cell)"
+                    )));
+                }
+                if labels[..k].contains(l) {
+                    return Err(at(&format!(
+                        "labels[{k}]: {l:?} twice (expected one label per value)"
+                    )));
+                }
             }
             if (a.scale.is_some() || a.threads)
                 && let Some(k) = a.values.iter().position(|v| number(v).is_none())
@@ -494,6 +547,12 @@ impl Sweep {
             if a.values.iter().any(|v| !number(v).is_some_and(|x| x > 0.0)) {
                 return Err(input(format!(
                     "convergence: axis {c:?} needs positive numeric values"
+                )));
+            }
+            let h: Vec<f64> = a.values.iter().filter_map(number).collect();
+            if (1..h.len()).any(|k| h[..k].contains(&h[k])) {
+                return Err(input(format!(
+                    "convergence: axis {c:?} repeats a value (expected each size once)"
                 )));
             }
         }
@@ -547,6 +606,20 @@ impl Sweep {
         };
         base.remove("sweep");
         for (k, v) in &spec.fixed {
+            if let (toml::Value::Table(new), Some(toml::Value::Table(old))) = (v, get_key(&base, k))
+            {
+                let dropped: Vec<&str> = old
+                    .keys()
+                    .filter(|o| !new.contains_key(*o))
+                    .map(String::as_str)
+                    .collect();
+                if !dropped.is_empty() {
+                    return Err(input(format!(
+                        "fixed.{k}: would replace the scene's table [{k}] and drop its keys {} (quote a dotted key, \"{k}.name\" = …, to set one key)",
+                        dropped.join(", ")
+                    )));
+                }
+            }
             set_key(&mut base, k, v.clone()).map_err(|m| input(format!("fixed: {m}")))?;
         }
         for (i, k) in spec.remove.iter().enumerate() {
@@ -643,7 +716,10 @@ impl Sweep {
             SweepError::Scene {
                 file: self.file.clone(),
                 point: point.label.clone(),
-                message: e.to_string(),
+                message: format!(
+                    "{e}\n(line and column are those of the point's scene, the base scene with the point's values, which a run writes to OUT/{}/{}/scene.toml)",
+                    self.name, point.label
+                ),
             }
         })
     }
@@ -674,7 +750,12 @@ impl Sweep {
             .map_err(|e| {
                 let path = e.path().to_string();
                 fail(format!(
-                    "material_point.{path}: {}",
+                    "material_point{}: {}",
+                    if path == "." {
+                        String::new()
+                    } else {
+                        format!(".{path}")
+                    },
                     e.into_inner().message().trim()
                 ))
             })?;
@@ -762,9 +843,18 @@ pub fn run(sweep: Sweep, out: &Path, threads: Option<usize>) -> Result<SweepRuns
             .or(sweep.spec.threads)
             .or(threads)
             .unwrap_or(all);
+        // The material point's shared reference is computed before the reset, so that it does
+        // not count in the first run's peak.
+        let reference = match scene {
+            None => Some(material_point_reference(&configs[k], &mut references)),
+            Some(_) => None,
+        };
         let measured = reset_peak_rss();
         let (result, wall_s) = match scene {
-            None => material_point_run(&configs[k], &mut references),
+            None => match reference.expect("computed above for the material point") {
+                Ok(r) => material_point_run(&configs[k], &r),
+                Err(e) => (Err(e), 0.0),
+            },
             Some(scene) => {
                 let case = scene.cases[0].clone();
                 let run_dir = dir.join(&point.label);
@@ -846,30 +936,33 @@ pub fn run(sweep: Sweep, out: &Path, threads: Option<usize>) -> Result<SweepRuns
     Ok(SweepRuns { sweep, runs })
 }
 
-/// One material-point run: its (error, particles = 1, steps) and its wall time, the mean over
-/// repeats of at least 50 ms in all (one update takes microseconds). The f64 reference of the
-/// same path and material is computed once and kept in `references`.
-fn material_point_run(
+/// The f64 reference path of `cfg`, computed once per path and material and kept in
+/// `references`.
+fn material_point_reference(
     cfg: &MaterialPointConfig,
     references: &mut Vec<(MaterialPointConfig, StressPath)>,
-) -> (Result<(f64, usize, u64), String>, f64) {
-    use crate::material_point::{path_error, reference_path, stress_path};
+) -> Result<StressPath, String> {
     let key = |c: &MaterialPointConfig| {
         let mut c = c.clone();
         c.increment = 0.0;
         c.precision = String::new();
         c
     };
-    let reference = match references.iter().find(|(c, _)| *c == key(cfg)) {
-        Some((_, r)) => r.clone(),
-        None => match reference_path(cfg) {
-            Ok(r) => {
-                references.push((key(cfg), r.clone()));
-                r
-            }
-            Err(e) => return (Err(e), 0.0),
-        },
-    };
+    if let Some((_, r)) = references.iter().find(|(c, _)| *c == key(cfg)) {
+        return Ok(r.clone());
+    }
+    let r = crate::material_point::reference_path(cfg)?;
+    references.push((key(cfg), r.clone()));
+    Ok(r)
+}
+
+/// One material-point run against its `reference`: its (error, particles = 1, steps) and its
+/// wall time, the mean over repeats of at least 50 ms in all (one update takes microseconds).
+fn material_point_run(
+    cfg: &MaterialPointConfig,
+    reference: &StressPath,
+) -> (Result<(f64, usize, u64), String>, f64) {
+    use crate::material_point::{path_error, stress_path};
     let t0 = Instant::now();
     let mut repeats = 0u32;
     let mut path = Vec::new();
@@ -882,7 +975,7 @@ fn material_point_run(
     }
     let wall_s = t0.elapsed().as_secs_f64() / f64::from(repeats);
     let steps = path.len() as u64 - 1;
-    (Ok((path_error(&path, &reference), 1, steps)), wall_s)
+    (Ok((path_error(&path, reference), 1, steps)), wall_s)
 }
 
 /// The indices of the runs on the Pareto front of (wall time, error): sorted by wall time,
@@ -1110,7 +1203,8 @@ fn cost_plot(runs: &SweepRuns) -> LinePlot {
     }
 }
 
-/// Seconds with three significant digits (a material point takes microseconds).
+/// Seconds: three significant digits below 0.1 s (a material point takes microseconds), two
+/// decimals above.
 fn secs(t: f64) -> String {
     if t < 0.1 {
         format!("{t:.2e}")
@@ -1329,4 +1423,64 @@ pub fn write_report(
         s.push_str(&report(r, &stem));
     }
     std::fs::write(path, s).map_err(|e| io(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn m(wall_s: f64, error: f64) -> Measurement {
+        Measurement {
+            point: Point {
+                label: String::new(),
+                choices: Vec::new(),
+                numbers: Vec::new(),
+                overrides: Vec::new(),
+                threads: None,
+            },
+            error,
+            wall_s,
+            peak_mib: 1.0,
+            particles: 1,
+            steps: 1,
+            threads: 1,
+            failure: None,
+        }
+    }
+
+    #[test]
+    fn the_pareto_front_keeps_only_runs_no_cheaper_run_beats() {
+        let mut failed = m(0.1, 1e-9);
+        failed.failure = Some("blew up".into());
+        let runs = vec![
+            m(1.0, 1e-2),     // 0: cheapest
+            m(2.0, 2e-2),     // 1: dominated by 0
+            m(3.0, 1e-3),     // 2: on the front
+            m(3.0, 5e-4),     // 3: same cost, more accurate: on it, 2 is not beaten by 3's cost
+            m(4.0, f64::NAN), // 4: no error
+            failed,           // 5: failed runs are never on it
+            m(5.0, 5e-4),     // 6: a tie in error at a higher cost: off
+        ];
+        // Sorted by cost then error, 3 comes before 2 at equal cost and dominates it.
+        assert_eq!(pareto_front(&runs), vec![0, 3]);
+    }
+
+    #[test]
+    fn set_and_remove_name_the_missing_table_or_key() {
+        let mut doc: toml::Table = toml::from_str("[a.b]\nc = 1\n").unwrap();
+        set_key(&mut doc, "a.b.c", toml::Value::Integer(2)).unwrap();
+        set_key(&mut doc, "a.b.d", toml::Value::Integer(3)).unwrap();
+        assert_eq!(doc["a"]["b"]["c"].as_integer(), Some(2));
+        assert_eq!(doc["a"]["b"]["d"].as_integer(), Some(3));
+        let e = set_key(&mut doc, "a.x.c", toml::Value::Integer(1)).unwrap_err();
+        assert!(e.contains("no table \"a.x\""), "{e}");
+        assert!(set_key(&mut doc, "sweep.key", toml::Value::Integer(1)).is_err());
+        assert!(set_key(&mut doc, "a..c", toml::Value::Integer(1)).is_err());
+        remove_key(&mut doc, "a.b.d").unwrap();
+        assert!(doc["a"]["b"].get("d").is_none());
+        let e = remove_key(&mut doc, "a.b.d").unwrap_err();
+        assert!(e.contains("no key \"a.b.d\""), "{e}");
+        assert_eq!(get_key(&doc, "a.b.c").and_then(|v| v.as_integer()), Some(2));
+        assert!(get_key(&doc, "a.q").is_none());
+    }
 }

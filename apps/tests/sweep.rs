@@ -73,10 +73,8 @@ fn a_tiny_sod_sweep_runs_end_to_end_and_its_error_falls_with_the_spacing() {
     let orders = observed_orders(&runs);
     assert_eq!(orders.len(), 1);
     assert!(orders[0].order >= 0.6, "order {}", orders[0].order);
-    // The finer run is slower and more accurate: both are on the Pareto front unless timing
-    // noise made the finer one the faster (then it alone dominates).
-    let front = pareto_front(&runs.runs);
-    assert!(front.contains(&1));
+    // The most accurate run is on the Pareto front whatever the timings.
+    assert!(pareto_front(&runs.runs).contains(&1));
 
     let (csv, png) = write_outputs(&runs, &out).unwrap();
     let text = std::fs::read_to_string(&csv).unwrap();
@@ -156,6 +154,26 @@ fn bad_sweep_files_name_the_field_and_what_was_expected() {
             2,
         ),
         ("".into(), &["axis"], 2),
+        (
+            "[[axis]]\nname = \"p\"\nkey = \"precision\"\nvalues = [\"f64\"]\nlabels = [\"../x\"]\n".into(),
+            &["axis[0] (p): labels[0]", "folder name"],
+            2,
+        ),
+        (
+            "[[axis]]\nname = \"p\"\nkey = \"precision\"\nvalues = [\"f64\", \"f32\"]\nlabels = [\"a\", \"a\"]\n".into(),
+            &["labels[1]", "twice"],
+            2,
+        ),
+        (
+            format!("[fixed]\ntime.cfl = 0.3\n{axis}"),
+            &["fixed.time: would replace the scene's table [time]", "end_time"],
+            2,
+        ),
+        (
+            "convergence = \"s\"\n[[axis]]\nname = \"s\"\nkey = \"lattice.spacing\"\nvalues = [0.01, 0.01]\nlabels = [\"a\", \"b\"]\n".into(),
+            &["convergence", "repeats a value"],
+            2,
+        ),
     ];
     for (body, needles, code) in cases {
         let e = load_err(&body);
