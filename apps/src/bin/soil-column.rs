@@ -32,7 +32,7 @@ use clap::Parser;
 use pdsph_apps::driver::RunError;
 use pdsph_apps::driver::cases::{CaseRun, CasesError, SceneRuns, run_listed, series_column};
 use pdsph_apps::soil_column::{
-    StepResponse, heights, p_wave_modulus, sinking, static_error, step_response, top_pressure,
+    StepResponse, heights, p_wave_modulus, sinking, step_response, top_pressure,
 };
 use pdsph_io::csv::SeriesWriter;
 use pdsph_io::plot::{LinePlot, Series, Style, write_png};
@@ -95,7 +95,8 @@ struct StaticResult {
 
 fn static_verify(r: &CaseRun<'_>) -> Result<StaticResult, RunError> {
     let rows = sinking(r, "loads.top")?;
-    let (z, u_top, _) = static_error(r)?;
+    let (z, _) = heights(r, "loads.top")?;
+    let u_top = rows.last().map_or(f64::NAN, |x| x.2);
     let adr = matches!(r.case.scene.solver, sm::Solver::DynamicRelaxation(_));
     let (mut path, mut relaxation) = (Vec::new(), Vec::new());
     for &(k, t, u) in rows.iter().filter(|x| x.0 > 0) {
