@@ -13,10 +13,12 @@
 //! (the nearest step of the run; the reference interpolated linearly between its fine steps),
 //! over the largest ‖σ_ref‖ of the path (Frobenius norms).
 
+use crate::pd_build::drucker_prager_parameters;
 use constitutive::driver::{AxisControl, PointHistory, drive, drive_mixed};
 use constitutive::{DruckerPrager, DruckerPragerParameters};
 use nalgebra::{Matrix3, SMatrix};
 use neighbors::Real;
+use pdsph_io::scene::model::DruckerPragerMaterial;
 use serde::{Deserialize, Serialize};
 
 /// The strain path.
@@ -31,53 +33,22 @@ pub enum Path {
     UniaxialStrain,
 }
 
-/// The material (Table 1 by default).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Material {
-    /// E (Pa).
-    pub youngs_modulus: f64,
-    /// ν.
-    pub poisson_ratio: f64,
-    /// c (Pa).
-    pub cohesion: f64,
-    /// φ (rad).
-    pub friction_angle: f64,
-    /// ψ (rad).
-    pub dilation_angle: f64,
-    /// β of Eqs. (52)–(53).
-    pub beta: f64,
-    /// Hᶜ (Pa).
-    pub hardening_cohesion: f64,
-}
-
-impl Default for Material {
-    fn default() -> Self {
-        let p = DruckerPragerParameters::table1();
-        Material {
-            youngs_modulus: p.youngs_modulus,
-            poisson_ratio: p.poisson_ratio,
-            cohesion: p.cohesion,
-            friction_angle: p.friction_angle,
-            dilation_angle: p.dilation_angle,
-            beta: p.beta,
-            hardening_cohesion: p.hardening_cohesion,
-        }
-    }
-}
-
-impl Material {
-    fn parameters(&self) -> DruckerPragerParameters {
-        DruckerPragerParameters {
-            youngs_modulus: self.youngs_modulus,
-            poisson_ratio: self.poisson_ratio,
-            cohesion: self.cohesion,
-            friction_angle: self.friction_angle,
-            dilation_angle: self.dilation_angle,
-            beta: self.beta,
-            hardening_cohesion: self.hardening_cohesion,
-            ..DruckerPragerParameters::table1()
-        }
+/// Table 1 of the paper as the scene format spells it (density 1,800 kg/m³, as the soil-column
+/// scenes; a material point does not use it).
+pub fn table1() -> DruckerPragerMaterial {
+    let p = DruckerPragerParameters::table1();
+    DruckerPragerMaterial {
+        density: 1800.0,
+        youngs_modulus: p.youngs_modulus,
+        poisson_ratio: p.poisson_ratio,
+        friction_angle: p.friction_angle,
+        dilation_angle: p.dilation_angle,
+        cohesion: p.cohesion,
+        beta: p.beta,
+        cohesion_hardening: p.hardening_cohesion,
+        friction_hardening: p.hardening_friction,
+        dilation_hardening: p.hardening_dilation,
+        tension_cutoff: None,
     }
 }
 
@@ -97,8 +68,9 @@ pub struct MaterialPointConfig {
     pub reference_increment: f64,
     /// `f64` or `f32`.
     pub precision: String,
-    /// The material.
-    pub material: Material,
+    /// The material, with the keys of a scene's `[materials.NAME.drucker_prager]` (Table 1 by
+    /// default; a sweep file's `[material_point.material]` overrides single keys of it).
+    pub material: DruckerPragerMaterial,
 }
 
 impl Default for MaterialPointConfig {
@@ -110,7 +82,7 @@ impl Default for MaterialPointConfig {
             increment: 1e-4,
             reference_increment: 1e-7,
             precision: "f64".into(),
-            material: Material::default(),
+            material: table1(),
         }
     }
 }
@@ -132,7 +104,7 @@ fn steps_of(strain: f64, increment: f64, what: &str) -> Result<usize, String> {
 }
 
 fn path_in<T: Real>(cfg: &MaterialPointConfig, increment: f64) -> Result<StressPath, String> {
-    let p = cfg.material.parameters();
+    let p = drucker_prager_parameters(&cfg.material).map_err(|e| format!("material: {e}"))?;
     let dp = DruckerPrager::<T>::new(p).map_err(|e| format!("material: {e}"))?;
     let n = steps_of(cfg.strain, increment, "increment")?;
     let de = cfg.strain / n as f64;
@@ -240,7 +212,8 @@ pub fn check(cfg: &MaterialPointConfig) -> Result<(), String> {
             cfg.precision
         ));
     }
-    DruckerPrager::<f64>::new(cfg.material.parameters())
+    let p = drucker_prager_parameters(&cfg.material).map_err(|e| format!("material: {e}"))?;
+    DruckerPrager::<f64>::new(p)
         .map(|_| ())
         .map_err(|e| format!("material: {e}"))
 }

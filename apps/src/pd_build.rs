@@ -87,6 +87,27 @@ pub struct PdCase<T: Real, const D: usize> {
 }
 
 /// The solver's form of a scene time function.
+/// The constitutive parameters of a scene's Drucker–Prager material (the scene format's names
+/// → the model's). A tension cut-off other than the apex is not supported by the model.
+pub(crate) fn drucker_prager_parameters(
+    m: &sm::DruckerPragerMaterial,
+) -> Result<DruckerPragerParameters, String> {
+    if m.tension_cutoff.is_some() {
+        return Err("materials.*.drucker_prager.tension_cutoff (the apex is the cut-off)".into());
+    }
+    Ok(DruckerPragerParameters {
+        youngs_modulus: m.youngs_modulus,
+        poisson_ratio: m.poisson_ratio,
+        cohesion: m.cohesion,
+        friction_angle: m.friction_angle,
+        dilation_angle: m.dilation_angle,
+        beta: m.beta,
+        hardening_cohesion: m.cohesion_hardening,
+        hardening_friction: m.friction_hardening,
+        hardening_dilation: m.dilation_hardening,
+    })
+}
+
 pub(crate) fn to_time_function(f: &sm::TimeFunction) -> TimeFunction {
     match f {
         sm::TimeFunction::Step => TimeFunction::Step { start: 0.0 },
@@ -344,22 +365,9 @@ where
             finish(body, bonds, options, model, case_info, body_name, job)
         }
         sm::Material::DruckerPrager(m) if plastic => {
-            if m.tension_cutoff.is_some() {
-                return Err(BuildError::Unsupported(
-                    "materials.*.drucker_prager.tension_cutoff (the apex is the cut-off)".into(),
-                ));
-            }
-            let model = DruckerPrager::<T>::new(DruckerPragerParameters {
-                youngs_modulus: m.youngs_modulus,
-                poisson_ratio: m.poisson_ratio,
-                cohesion: m.cohesion,
-                friction_angle: m.friction_angle,
-                dilation_angle: m.dilation_angle,
-                beta: m.beta,
-                hardening_cohesion: m.cohesion_hardening,
-                hardening_friction: m.friction_hardening,
-                hardening_dilation: m.dilation_hardening,
-            })?;
+            let model = DruckerPrager::<T>::new(
+                drucker_prager_parameters(m).map_err(BuildError::Unsupported)?,
+            )?;
             finish(body, bonds, options, model, case_info, body_name, job)
         }
         sm::Material::DruckerPrager(m) => {

@@ -373,6 +373,18 @@ fn set_key(doc: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), S
     Ok(())
 }
 
+/// Merges `over` into `base`, table by table (a value of `over` replaces the one of `base`).
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
 /// The value at the dotted `key` of `doc`, if any.
 fn get_key<'a>(doc: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
     let mut parts = key.split('.');
@@ -570,8 +582,16 @@ impl Sweep {
         }
         let dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
         let (scene_path, mut base) = match (&spec.scene, &spec.material_point, spec.case) {
-            (None, Some(t), Verification::MaterialPoint) => (None, t.clone()),
-            (None, None, Verification::MaterialPoint) => (None, toml::Table::new()),
+            (None, t, Verification::MaterialPoint) => {
+                // The defaults written out, so that a table such as [material_point.material]
+                // overrides single keys of Table 1 instead of having to give all of them.
+                let mut base = match toml::Value::try_from(MaterialPointConfig::default()) {
+                    Ok(toml::Value::Table(d)) => d,
+                    _ => toml::Table::new(),
+                };
+                merge(&mut base, t.clone().unwrap_or_default());
+                (None, base)
+            }
             (Some(_), _, Verification::MaterialPoint) => {
                 return Err(input(
                     "scene: the material point runs no scene (expected [material_point])".into(),

@@ -9,7 +9,7 @@
 //! Units are SI throughout (m, kg, s, Pa, J/kg, rad); `docs/scene-format.md` gives each key's
 //! unit and meaning.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::marker::PhantomData;
 
@@ -208,7 +208,7 @@ pub struct ElasticMaterial {
 }
 
 /// Drucker–Prager soil, Eqs. (52)–(66).
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct DruckerPragerMaterial {
     /// Mass density ρ (kg/m³).
@@ -237,7 +237,7 @@ pub struct DruckerPragerMaterial {
     pub dilation_hardening: f64,
     /// Tensile mean-stress cut-off (Pa, tension positive). Default: the cone's apex
     /// A(φ) c / B(φ); a smaller value cuts the cone off earlier.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tension_cutoff: Option<f64>,
 }
 
