@@ -1182,7 +1182,8 @@ pub(crate) struct Neighbour<T: Real, const D: usize> {
     v: SVector<T, D>,
     pk: SMatrix<T, D, D>,
     rho: T,
-    c: T,
+    /// ½ α c, the particle's share of α c̄ in Eq. (11).
+    half_alpha_c: T,
     inv_m: T,
     delta: T,
 }
@@ -1195,7 +1196,7 @@ impl<T: Real, const D: usize> Default for Neighbour<T, D> {
             v: SVector::zeros(),
             pk: SMatrix::zeros(),
             rho: T::zero(),
-            c: T::zero(),
+            half_alpha_c: T::zero(),
             inv_m: T::zero(),
             delta: T::zero(),
         }
@@ -1215,6 +1216,7 @@ impl<T: Real, const D: usize> ForceContext<'_, T, D> {
         let ne = self.bonds.extended_len();
         records.resize(ne, Neighbour::default());
         let (bonds, shape) = (self.bonds, self.shape);
+        let half_alpha = T::c(0.5) * self.viscosity.map_or(T::zero(), |v| v.alpha);
         records.par_iter_mut().enumerate().for_each(|(b, r)| {
             *r = Neighbour {
                 x: bonds.points[b],
@@ -1222,7 +1224,7 @@ impl<T: Real, const D: usize> ForceContext<'_, T, D> {
                 v: fields.v[b],
                 pk: fields.pk[b],
                 rho: fields.rho[b],
-                c: self.sound_speed[b],
+                half_alpha_c: half_alpha * self.sound_speed[b],
                 inv_m: shape.inv_trace[b],
                 delta: self.horizon[b],
             };
@@ -1255,8 +1257,8 @@ impl<T: Real, const D: usize> ForceContext<'_, T, D> {
         let grad_u = fields.grad_u;
         let visc = self.viscosity.unwrap_or_default();
         let g_stab = self.g_stab;
-        let d = T::count(D);
         let half = T::c(0.5);
+        let half_d = half * T::count(D);
         let two = T::c(2.0);
         let offsets = bonds.list.offsets();
         let indices = bonds.list.indices();
@@ -1271,6 +1273,9 @@ impl<T: Real, const D: usize> ForceContext<'_, T, D> {
                 let mut stab_energy = T::zero();
                 let me = &records[a];
                 let grad_u_a = grad_u[a];
+                // 2 ρ_A · ½ D of κ̄ (see below).
+                let coef_a = two * me.rho * half_d;
+                let reg2_a = (visc.epsilon * me.delta) * (visc.epsilon * me.delta);
                 // Eq. (4) with Eq. (5): Σ_B [T_A⟨ξ⟩ − T_B⟨−ξ⟩] V_B. A's own term sums to
                 // P_A K_A⁻¹ s_A with s_A = Σ_B ω_A V_B ξ, so the loop carries B's terms only.
                 let mut f = me.pk * shape.moment[a];
@@ -1280,7 +1285,8 @@ impl<T: Real, const D: usize> ForceContext<'_, T, D> {
                     .zip(&w_own[lo..hi])
                     .zip(&w_other[lo..hi])
                 {
-                    let nb = &records[b as usize];
+                    let b = b as usize;
+                    let nb = &records[b];
                     let wb = if VAR { wb } else { wa };
                     let xi = nb.x - me.x;
                     f += nb.pk * (xi * wb);
@@ -1288,7 +1294,7 @@ impl<T: Real, const D: usize> ForceContext<'_, T, D> {
                         let du = nb.u - me.u;
                         if STAB {
                             let z_a = du - grad_u_a * xi;
-                            let z_b = du - grad_u[b as usize] * xi;
+                            let z_b = du - grad_u[b] * xi;
                             f += (z_a * (wa * me.inv_m) + z_b * (wb * nb.inv_m)) * g_stab;
                             stab_energy += wa * me.inv_m * z_a.norm_squared();
                         }
@@ -1301,21 +1307,27 @@ impl<T: Real, const D: usize> ForceContext<'_, T, D> {
                             if vx >= T::zero() {
                                 continue;
                             }
-                            let delta = half * (me.delta + nb.delta);
-                            let reg = visc.epsilon * delta;
-                            let s2 = eta.norm_squared() + reg * reg;
-                            let c_bar = half * (me.c + nb.c);
-                            // φ = δ̄ vx / s2 and q = ρ_A ρ_B (β φ − α c̄) φ / ρ̄ (Eqs. 11–12), with one
-                            // division: q = 2 ρ_A ρ_B δ̄ vx (β δ̄ vx − α c̄ s2) / (s2² (ρ_A + ρ_B)).
-                            let q = two
-                                * me.rho
-                                * nb.rho
-                                * delta
-                                * vx
-                                * (visc.beta * delta * vx - visc.alpha * c_bar * s2)
-                                / (s2 * s2 * (me.rho + nb.rho));
-                            let kappa = half * d * (me.inv_m + nb.inv_m);
-                            let qkw = q * kappa * half * (wa + wb);
+                            // With one horizon everywhere δ̄ = δ_A and ω̄ = ω_A.
+                            let (delta, reg2, w_bar) = if VAR {
+                                let delta = half * (me.delta + nb.delta);
+                                let reg = visc.epsilon * delta;
+                                (delta, reg * reg, half * (wa + wb))
+                            } else {
+                                (me.delta, reg2_a, wa)
+                            };
+                            let s2 = eta.norm_squared() + reg2;
+                            // φ = δ̄ vx / s2 and q = ρ_A ρ_B (β φ − α c̄) φ / ρ̄ (Eqs. 11–12),
+                            // times κ̄ ω̄ of the force, with one division:
+                            // q κ̄ ω̄ = 2 ρ_A ρ_B δ̄ vx (β δ̄ vx − α c̄ s2) κ̄ ω̄ / (s2² (ρ_A + ρ_B)).
+                            // The records carry ½ α c, and the constant factors of κ̄ = ½ D
+                            // (1/m_A + 1/m_B) are in `coef_a`; the products are paired so
+                            // that they do not form one long dependency chain.
+                            let dvx = delta * vx;
+                            let qkw = (coef_a * nb.rho)
+                                * ((me.inv_m + nb.inv_m) * w_bar)
+                                * (dvx
+                                    * (visc.beta * dvx - (me.half_alpha_c + nb.half_alpha_c) * s2))
+                                / ((s2 * s2) * (me.rho + nb.rho));
                             f -= eta * qkw;
                             // Power dissipated per unit volume of A (half of the pair's).
                             visc_power -= half * qkw * vx;
