@@ -338,6 +338,54 @@ impl<T: Real, const D: usize> Bonds<T, D> {
         }
     }
 
+    /// The fragments of the body: sets of particles connected through intact bonds (a bond to
+    /// a symmetry image connects to the image's source). A particle with no intact bond is a
+    /// fragment of one. Returns a fragment label per real particle (0, 1, … in the order of
+    /// each fragment's first particle) and the size of each fragment; O(bonds), by union–find.
+    pub fn fragments(&self) -> Fragments {
+        let n = self.particles();
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        fn root(parent: &mut [u32], mut a: u32) -> u32 {
+            while parent[a as usize] != a {
+                let up = parent[parent[a as usize] as usize];
+                parent[a as usize] = up;
+                a = up;
+            }
+            a
+        }
+        let (offsets, indices) = (self.list.offsets(), self.list.indices());
+        for a in 0..n {
+            for e in offsets[a]..offsets[a + 1] {
+                if !self.alive[e] || self.w_own[e] <= T::zero() {
+                    continue;
+                }
+                let mut b = indices[e] as usize;
+                if b >= n {
+                    b = self.images.source[b - n] as usize;
+                }
+                let (ra, rb) = (root(&mut parent, a as u32), root(&mut parent, b as u32));
+                if ra != rb {
+                    // The smaller index becomes the root, so labels do not depend on the
+                    // order the bonds are visited in.
+                    let (lo, hi) = (ra.min(rb), ra.max(rb));
+                    parent[hi as usize] = lo;
+                }
+            }
+        }
+        let mut label = vec![u32::MAX; n];
+        let mut sizes: Vec<u32> = Vec::new();
+        for a in 0..n {
+            let r = root(&mut parent, a as u32) as usize;
+            if label[r] == u32::MAX {
+                label[r] = sizes.len() as u32;
+                sizes.push(0);
+            }
+            label[a] = label[r];
+            sizes[label[a] as usize] += 1;
+        }
+        Fragments { label, sizes }
+    }
+
     /// Bond-visits of one pass over all bonds.
     pub fn len(&self) -> usize {
         self.w_own.len()
@@ -357,6 +405,22 @@ impl<T: Real, const D: usize> Bonds<T, D> {
     /// index into.
     pub fn extended_len(&self) -> usize {
         self.list.len() + self.images.len()
+    }
+}
+
+/// The fragments of a body ([`Bonds::fragments`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Fragments {
+    /// The fragment of each real particle.
+    pub label: Vec<u32>,
+    /// The number of particles of each fragment.
+    pub sizes: Vec<u32>,
+}
+
+impl Fragments {
+    /// The number of fragments.
+    pub fn count(&self) -> usize {
+        self.sizes.len()
     }
 }
 
@@ -574,6 +638,36 @@ mod tests {
         for o in &out {
             assert!((o - g).norm() < 1e-13, "{o}");
         }
+    }
+
+    #[test]
+    fn fragments_are_the_bond_connected_sets() {
+        // Two 4³ blocks a gap wider than the horizon apart, then one particle cut loose.
+        let mut x = lattice::cell_centred::<f64, 3>([4, 4, 4], 0.1, [0.0; 3]);
+        x.extend(lattice::cell_centred::<f64, 3>(
+            [4, 4, 4],
+            0.1,
+            [1.0, 0.0, 0.0],
+        ));
+        let m = x.len();
+        let body = Body::new(x, vec![1e-3; m], vec![2000.0; m], vec![0.3015; m]).unwrap();
+        let mut bonds = Bonds::build(&body, &Constant, &mut CellList::new()).unwrap();
+        let f = bonds.fragments();
+        assert_eq!(f.sizes, vec![64, 64]);
+        assert!(f.label[..64].iter().all(|&l| l == 0) && f.label[64..].iter().all(|&l| l == 1));
+        // Break every bond of particle 70, at both ends.
+        let (offsets, indices) = (bonds.list.offsets().to_vec(), bonds.list.indices().to_vec());
+        for a in 0..m {
+            for e in offsets[a]..offsets[a + 1] {
+                if a == 70 || indices[e] == 70 {
+                    bonds.break_entry(e);
+                }
+            }
+        }
+        let f = bonds.fragments();
+        assert_eq!(f.count(), 3);
+        assert_eq!(f.sizes, vec![64, 63, 1]);
+        assert_eq!(f.sizes[f.label[70] as usize], 1);
     }
 
     #[test]

@@ -29,7 +29,7 @@ mod shape;
 pub mod solver;
 mod stiffness;
 
-pub use body::{Body, Bonds, Images, ShapeRule, ShapeTensors, SymmetryPlane, gradient};
+pub use body::{Body, Bonds, Fragments, Images, ShapeRule, ShapeTensors, SymmetryPlane, gradient};
 pub use error::PdError;
 pub use influence::{Conical, Constant, GaussianInfluence, InfluenceFunction, Parabolic};
 pub use loads::{Constraint, Load, RigidCylinder, RigidWall, TimeFunction};

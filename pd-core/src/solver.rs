@@ -83,6 +83,13 @@ pub struct Damage<T> {
     pub critical_stretch: Option<T>,
     /// Critical equivalent plastic strain at either end of the bond.
     pub critical_plastic_strain: Option<T>,
+    /// Erosion: a particle whose volume ratio J = det F would fall below this in a step is
+    /// crushed — all its bonds break (so it carries no stress and, having no family, no
+    /// viscosity: it flies on ballistically, still felt by contact and a coupled gas) instead
+    /// of reaching the material update with a near-singular or inverted F. The volumetric
+    /// erosion of element codes (LS-DYNA's `*MAT_ADD_EROSION`), for soils driven far past any
+    /// compaction their elastic law can resist (a blast's near field). In (0, 1).
+    pub critical_jacobian: Option<T>,
 }
 
 /// What the solver simulates beyond the bare correspondence forces.
@@ -276,6 +283,15 @@ where
                     });
                 }
             }
+        }
+        if let Some(jc) = options.damage.and_then(|d| d.critical_jacobian)
+            && !(jc > T::zero() && jc < T::one())
+        {
+            return Err(PdError::InvalidParameter {
+                name: "critical jacobian (erosion)",
+                value: jc.to_f64(),
+                expected: "a volume ratio in (0, 1)",
+            });
         }
         let mut shape = ShapeTensors::compute(&bonds, &options.shape_rule);
         shape.extend_images(&bonds.images);
@@ -819,6 +835,7 @@ where
         let supported = &self.shape.supported;
         let step = self.steps;
         let n = self.n;
+        let crush = self.options.damage.and_then(|d| d.critical_jacobian);
         let result: Result<(), PdError> = self
             .states
             .par_iter_mut()
@@ -828,6 +845,14 @@ where
             .enumerate()
             .try_for_each(|(a, (((state, h), g), work))| {
                 if !supported[a] {
+                    *work = (T::zero(), T::zero());
+                    return Ok(());
+                }
+                // A particle crushed in this step is not updated: `break_bonds` erodes it.
+                if let Some(jc) = crush
+                    && jacobian(&(*h + g)) < jc
+                {
+                    *h += g;
                     *work = (T::zero(), T::zero());
                     return Ok(());
                 }
@@ -847,69 +872,87 @@ where
         result
     }
 
+    /// Breaks the bonds that meet a criterion, then recomputes the shape tensors and the
+    /// deformation gradients of the particles that lost bonds. A particle's gradient over its
+    /// remaining (possibly lopsided) family can come out crushed or inverted although the
+    /// particle was not: such a particle loses its remaining bonds too (below the erosion
+    /// limit, or at det F ≤ 0 without erosion), and so on until every particle that carries
+    /// stress has an admissible F — usually one or two passes.
     fn break_bonds(&mut self) {
         let Some(dmg) = self.options.damage else {
             return;
         };
         let n = self.n;
+        let ne = self.bonds.extended_len();
         let offsets = self.bonds.list.offsets().to_vec();
-        let indices = self.bonds.list.indices();
         let mut eps: Vec<T> = self
             .states
             .iter()
             .map(|s| self.model.plastic_strain(s))
             .collect();
-        eps.resize(self.bonds.extended_len(), T::zero());
+        eps.resize(ne, T::zero());
         self.bonds.images.sync_scalars(&mut eps, n);
-        let (u, bonds) = (&self.u, &self.bonds);
-        let broken: Vec<Vec<usize>> = (0..n)
-            .into_par_iter()
-            .map(|a| {
-                let mut out = Vec::new();
-                for e in offsets[a]..offsets[a + 1] {
-                    if !bonds.alive[e] {
-                        continue;
+        let crushed = |j: T| match dmg.critical_jacobian {
+            Some(jc) => j < jc,
+            None => !(j > T::zero()),
+        };
+        loop {
+            // Volume ratios at the end of the step (see `Damage::critical_jacobian`).
+            let mut j: Vec<T> = self.grad_u[..n].iter().map(jacobian).collect();
+            j.resize(ne, T::one());
+            self.bonds.images.sync_scalars(&mut j, n);
+            let (u, bonds) = (&self.u, &self.bonds);
+            let indices = bonds.list.indices();
+            let broken: Vec<Vec<usize>> = (0..n)
+                .into_par_iter()
+                .map(|a| {
+                    let mut out = Vec::new();
+                    for e in offsets[a]..offsets[a + 1] {
+                        if !bonds.alive[e] {
+                            continue;
+                        }
+                        let b = indices[e] as usize;
+                        let mut brk = crushed(j[a].min(j[b]));
+                        if let Some(sc) = dmg.critical_stretch {
+                            let xi = bonds.xi(a, e);
+                            let eta = xi + (u[b] - u[a]);
+                            brk |= eta.norm() / xi.norm() - T::one() > sc;
+                        }
+                        if let Some(ep) = dmg.critical_plastic_strain {
+                            brk |= eps[a].max(eps[b]) > ep;
+                        }
+                        if brk {
+                            out.push(e);
+                        }
                     }
-                    let b = indices[e] as usize;
-                    let mut brk = false;
-                    if let Some(sc) = dmg.critical_stretch {
-                        let xi = bonds.xi(a, e);
-                        let eta = xi + (u[b] - u[a]);
-                        brk |= eta.norm() / xi.norm() - T::one() > sc;
-                    }
-                    if let Some(ep) = dmg.critical_plastic_strain {
-                        brk |= eps[a].max(eps[b]) > ep;
-                    }
-                    if brk {
-                        out.push(e);
-                    }
+                    out
+                })
+                .collect();
+            let mut touched = Vec::new();
+            for (a, list) in broken.iter().enumerate() {
+                if !list.is_empty() {
+                    touched.push(a as u32);
                 }
-                out
-            })
-            .collect();
-        let mut touched = Vec::new();
-        for (a, list) in broken.iter().enumerate() {
-            if !list.is_empty() {
-                touched.push(a as u32);
+                for &e in list {
+                    self.bonds.break_entry(e);
+                }
             }
-            for &e in list {
-                self.bonds.break_entry(e);
+            if touched.is_empty() {
+                return;
             }
+            self.shape
+                .recompute(&self.bonds, &self.options.shape_rule, &touched);
+            self.shape.extend_images(&self.bonds.images);
+            // The deformation gradient of a damaged particle is recomputed from the
+            // displacements over its remaining bonds (accumulated increments would keep the old
+            // K).
+            let mut fresh = vec![SMatrix::zeros(); n];
+            gradient(&self.bonds, &self.shape, &self.u, &mut fresh);
+            for &a in &touched {
+                self.grad_u[a as usize] = fresh[a as usize];
+            }
+            self.bonds.images.sync_tensors(&mut self.grad_u, n);
         }
-        if touched.is_empty() {
-            return;
-        }
-        self.shape
-            .recompute(&self.bonds, &self.options.shape_rule, &touched);
-        self.shape.extend_images(&self.bonds.images);
-        // The deformation gradient of a damaged particle is recomputed from the displacements
-        // over its remaining bonds (accumulated increments would keep the old K).
-        let mut fresh = vec![SMatrix::zeros(); n];
-        gradient(&self.bonds, &self.shape, &self.u, &mut fresh);
-        for &a in &touched {
-            self.grad_u[a as usize] = fresh[a as usize];
-        }
-        self.bonds.images.sync_tensors(&mut self.grad_u, n);
     }
 
     fn compute_pk(&mut self) {
@@ -1338,6 +1381,14 @@ impl<T: Real, const D: usize> ForceContext<'_, T, D> {
                 *energy = (visc_power, half * g_stab * stab_energy);
             });
     }
+}
+
+/// det F of a displacement gradient H, F = I + H.
+fn jacobian<T: Real, const D: usize>(h: &SMatrix<T, D, D>) -> T
+where
+    Dim<D>: DimOps<D>,
+{
+    Dim::<D>::det(&(SMatrix::<T, D, D>::identity() + h))
 }
 
 mod adr;

@@ -190,6 +190,7 @@ fn restart_is_bitwise_identical() {
             damage: Some(pd_core::Damage {
                 critical_stretch: Some(2e-3),
                 critical_plastic_strain: None,
+                critical_jacobian: None,
             }),
             ..Options::bare(3)
         };

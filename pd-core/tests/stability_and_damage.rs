@@ -254,6 +254,7 @@ fn bonds_break_and_fragments_stay_finite() {
         damage: Some(Damage {
             critical_stretch: Some(0.01),
             critical_plastic_strain: None,
+            critical_jacobian: None,
         }),
         stabilization: Some(Stabilization { coefficient: 0.05 }),
         ..Options::bare(3)
@@ -466,4 +467,66 @@ fn a_cylinder_wall_holds_the_body_inside() {
         taken > 0.1 * ke0,
         "the block did not reach the wall: {taken:e}"
     );
+}
+
+/// Erosion (`Damage::critical_jacobian`): a Table 1 soil block driven onto a rigid wall at
+/// 1,500 m/s — six times its P-wave speed, as the soil next to a charge is — is crushed far past
+/// what its elastic law resists; without erosion the particles at the wall invert within a few
+/// steps and the material update refuses the inverted F. With erosion at J = 0.2 every
+/// particle that would go below it loses all its bonds, flies on without stress, and the run
+/// goes on with finite fields; every particle still carrying stress has J ≥ 0.2.
+#[test]
+fn erosion_keeps_a_crushed_body_running() {
+    let dx = 0.01;
+    let make = |jc: Option<f64>| {
+        let body = block::<f64>([12, 4, 4], dx, [0.0; 3]);
+        let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+        let options = Options {
+            damage: jc.map(|jc| Damage {
+                critical_stretch: None,
+                critical_plastic_strain: None,
+                critical_jacobian: Some(jc),
+            }),
+            viscosity: Some(pd_core::Viscosity::default()),
+            stabilization: Some(Stabilization { coefficient: 0.05 }),
+            ..Options::bare(3)
+        };
+        let model = DruckerPrager::new(DruckerPragerParameters::table1()).unwrap();
+        let mut s = PdSolver::new(body, bonds, model, options).unwrap();
+        s.add_wall(RigidWall {
+            point: Vector3::zeros(),
+            normal: Vector3::x(),
+        });
+        s.set_velocity(|_, _| Vector3::new(-1500.0, 0.0, 0.0));
+        s
+    };
+    // A step that moves the front by a tenth of a spacing: the CFL of the impact, not of the
+    // soil's elastic waves.
+    let dt = 0.1 * dx / 1500.0;
+    let steps = 60;
+    let mut bare = make(None);
+    let failed = (0..steps).find_map(|i| bare.step(dt).err().map(|e| (i, e)));
+    let (at, err) = failed.expect("without erosion the crushed particles should invert");
+    println!("without erosion: step {at} fails: {err}");
+    assert!(err.to_string().contains("det F"), "{err}");
+    let mut s = make(Some(0.2));
+    for _ in 0..steps {
+        s.step(dt).unwrap();
+        let n = s.body().len();
+        for a in 0..n {
+            assert!(
+                s.velocity()[a].iter().all(|c| c.is_finite())
+                    && s.displacement()[a].iter().all(|c| c.is_finite()),
+                "non-finite field at particle {a}"
+            );
+            if s.bonds().damage(a) < 1.0 {
+                let j = (Matrix3::identity() + s.displacement_gradient()[a]).determinant();
+                assert!(j >= 0.2, "particle {a} carries stress at J = {j}");
+            }
+        }
+    }
+    let n = s.body().len();
+    let eroded = (0..n).filter(|&a| s.bonds().damage(a) == 1.0).count();
+    println!("with erosion at J = 0.2: {eroded} of {n} particles eroded after {steps} steps");
+    assert!(eroded > 0 && eroded < n);
 }

@@ -53,6 +53,11 @@ where
         self.refresh_forces();
     }
 
+    /// The contact model, if contact is on.
+    pub fn contact(&self) -> Option<Contact<T>> {
+        self.contact.model
+    }
+
     /// Smallest distance between two particles not joined by an intact bond, among those within
     /// the contact search radius (m; +∞ if none, or without contact).
     pub fn min_contact_distance(&self) -> f64 {
