@@ -20,9 +20,9 @@ use coupling::KernelInfluence;
 use nalgebra::{SMatrix, SVector};
 use neighbors::{AnySearch, Dim, DimOps, Real, SearchMethod, morton_order};
 use pd_core::{
-    Body, Bonds, Conical, Constant, Constraint, Damage, GaussianInfluence, InfluenceFunction, Load,
-    Options, Parabolic, PdError, PdSolver, RigidWall, ShapeRule, Stabilization, SymmetryPlane,
-    TimeFunction, Viscosity,
+    Body, Bonds, Conical, Constant, Constraint, Contact, Damage, GaussianInfluence,
+    InfluenceFunction, Load, Options, Parabolic, PdError, PdSolver, RigidWall, ShapeRule,
+    Stabilization, SymmetryPlane, TimeFunction, Viscosity,
 };
 use pdsph_io::generate::{Particles, generate};
 use pdsph_io::scene::model as sm;
@@ -329,6 +329,7 @@ where
         options.damage = Some(Damage {
             critical_stretch: d.critical_stretch.map(T::c),
             critical_plastic_strain: d.critical_plastic_strain.map(T::c),
+            critical_jacobian: d.critical_jacobian.map(T::c),
         });
     }
     if let Some(d) = &e.damping
@@ -336,8 +337,10 @@ where
     {
         options.damping = Some(T::c(d.coefficient));
     }
-    if e.contact.is_some() {
-        return Err(BuildError::Unsupported("effects.contact".into()));
+    if e.contact.as_ref().is_some_and(|c| c.friction != 0.0) {
+        return Err(BuildError::Unsupported(
+            "effects.contact.friction (the contact is frictionless; give 0)".into(),
+        ));
     }
     if let Some(r) = s.numerics.min_rcond {
         options.shape_rule = ShapeRule {
@@ -420,6 +423,14 @@ where
     }
 
     let spacing = case.spacing;
+    // Short-range contact between particles not joined by an intact bond (Peridigm's
+    // short-range force), e.g. eroded particles or fragments.
+    if let Some(c) = &s.effects.contact {
+        solver.set_contact(Some(Contact {
+            radius: T::c(c.distance_ratio * spacing),
+            stiffness_factor: T::c(c.stiffness_ratio),
+        }));
+    }
     for (name, load) in s.loads.iter() {
         if !applies(&load.bodies, body_name) {
             continue;

@@ -106,17 +106,17 @@ fn generate_writes_a_vtk_collection_that_reads_back() {
     let table = pdsph_io::csv::read_table(dir.join("bodies.csv"));
     // bodies.csv has text columns; the numeric reader refuses it with a line number.
     assert!(table.is_err());
-    // What the driver does not build yet exits 1 with a message: contact in a scene.
+    // What the driver does not build yet exits 1 with a message: contact with friction.
     let text = std::fs::read_to_string(&scene).unwrap().replace(
         "[effects.coupling]",
-        "[effects.contact]\ndistance_ratio = 0.9\nstiffness_ratio = 1.0\n\n[effects.coupling]",
+        "[effects.contact]\ndistance_ratio = 0.9\nstiffness_ratio = 1.0\nfriction = 0.3\n\n[effects.coupling]",
     );
     let unsupported = dir.join("contact.toml");
     std::fs::write(&unsupported, text).unwrap();
     let (code, _, err) = pdsph(&["run", unsupported.to_str().unwrap()]);
     assert_eq!(code, 1, "{err}");
     assert!(
-        err.contains("not implemented yet: effects.contact"),
+        err.contains("not implemented yet: effects.contact.friction"),
         "{err}"
     );
     let (code, out, _) = pdsph(&["effects"]);

@@ -534,3 +534,52 @@ fn a_coupled_scene_names_what_it_lacks() {
         "bodies.shell.influence",
     );
 }
+
+/// The solid's series quantities of a blast (issue 8): the ejecta front's rise on an axis, the
+/// fragment count and the smallest unbonded pair distance, read from a pushed block.
+#[test]
+fn ejecta_height_fragments_and_pair_distance_read_the_solid() {
+    use pdsph_io::scene::model::{EjectaHeight, Field, Quantity};
+    let effects = "[effects.bond_damage]\ncritical_stretch = 0.5\n\
+                   [effects.contact]\ndistance_ratio = 0.9\nstiffness_ratio = 1.0";
+    let s = scene(&block(ELASTIC, effects, STEPS));
+    let mut sim = build(&s);
+    let front = |body: &str| {
+        Quantity::EjectaHeight(EjectaHeight {
+            body: body.into(),
+            surface_point: vec![0.3, 0.3, 1.2],
+            axis: vec![0.0, 0.0, 2.0],
+            axis_radius: 0.15,
+        })
+    };
+    // At rest the rise is zero although the top particles sit Δ/2 below the surface.
+    assert_eq!(sim.quantity(&front("block")).unwrap(), vec![0.0]);
+    assert_eq!(sim.quantity(&Quantity::FragmentCount).unwrap(), vec![1.0]);
+    assert!(sim.quantity(&Quantity::MinPairDistance).unwrap()[0] > 0.0);
+    let err = sim.quantity(&front("gas")).unwrap_err().to_string();
+    assert!(err.contains("ejecta_height.body"), "{err}");
+    driver::run(
+        &s,
+        &s.cases[0],
+        sim.as_mut(),
+        &RunOptions::new(out_dir("ejecta")),
+    )
+    .unwrap();
+    // The pressure pushed the top down: the rise is the highest near-axis top particle's.
+    let (x, u) = (sim.reference(), sim.field(Field::Displacement).unwrap());
+    let expected = (0..x.len())
+        .filter(|&i| {
+            let [a, b, _] = x[i];
+            (a - 0.3).powi(2) + (b - 0.3).powi(2) <= 0.15f64.powi(2)
+        })
+        .map(|i| x[i][2] + u[3 * i + 2])
+        .fold(f64::NEG_INFINITY, f64::max)
+        - 1.15;
+    let rise = sim.quantity(&front("block")).unwrap()[0];
+    assert!(rise < 0.0, "{rise}");
+    assert!(
+        (rise - expected).abs() <= 1e-15,
+        "{rise} against {expected}"
+    );
+    assert_eq!(sim.quantity(&Quantity::FragmentCount).unwrap(), vec![1.0]);
+}

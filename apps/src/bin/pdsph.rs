@@ -587,7 +587,8 @@ Units are SI. `bodies` (optional) restricts an effect to the named bodies.
 [effects.zero_energy_control]   hourglass / zero-energy-mode control of correspondence PD
     method = \"silling\" | \"littlewood\", coefficient (-), bodies
 [effects.bond_damage]           bond breaking, damage = broken-bond fraction
-    critical_stretch (-), critical_plastic_strain (-, needs plasticity), bodies
+    critical_stretch (-), critical_plastic_strain (-, needs plasticity),
+    critical_jacobian (-, erosion: det F below it breaks all bonds), bodies
 [effects.contact]               short-range repulsion between unbonded particles
     distance_ratio (-, contact distance / Δ, in (0, 1]), stiffness_ratio (-), friction (-)
 [effects.gravity]               uniform gravity

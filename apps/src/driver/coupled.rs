@@ -474,13 +474,10 @@ where
             | Quantity::SolidMeanStress
             | Quantity::MaxDamage
             | Quantity::ReactionForce(_)
-            | Quantity::MeanDisplacement(_) => self.pd.quantity(q)?,
-            Quantity::FragmentCount | Quantity::MinPairDistance | Quantity::EjectaHeight(_) => {
-                return Err(RunError::Unsupported(format!(
-                    "series quantity {:?} for coupled runs",
-                    q.name()
-                )));
-            }
+            | Quantity::MeanDisplacement(_)
+            | Quantity::FragmentCount
+            | Quantity::EjectaHeight(_)
+            | Quantity::MinPairDistance => self.pd.quantity(q)?,
         })
     }
     fn non_finite(&self) -> Option<NonFinite> {

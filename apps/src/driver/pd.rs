@@ -221,6 +221,66 @@ where
         }
     }
 
+    /// The rise of the ejecta front (the soil bubble) on an axis: the highest current position
+    /// along the axis of the body's particles now within `axis_radius` of it, less the highest
+    /// reference position of those within `axis_radius` of it at the start. The top layer's
+    /// particles sit half a spacing below the surface they represent, so the rise, not their
+    /// height over `surface_point`, is what reads zero at t = 0 at every resolution and so
+    /// compares across resolutions. `surface_point` places the axis. Particles that have lost
+    /// every bond (eroded, or fully damaged: dust) are not part of the bubble and do not
+    /// count; fragments of two or more particles do.
+    fn ejecta_height(&self, h: &sm::EjectaHeight) -> Result<f64, RunError> {
+        let key = "output.series.quantities.ejecta_height";
+        let k = self.meta.scene.bodies.position(&h.body);
+        let bonds = self.solver.bonds();
+        let mine: Vec<usize> = (0..self.len())
+            .filter(|&a| Some(self.meta.body_of[a] as usize) == k)
+            .collect();
+        let attached: Vec<usize> = mine
+            .iter()
+            .copied()
+            .filter(|&a| bonds.damage(a) < T::one())
+            .collect();
+        if mine.is_empty() {
+            return Err(RunError::Output(format!(
+                "{key}.body: {:?} is not a peridynamic body of this run",
+                h.body
+            )));
+        }
+        let axis_len = h.axis.iter().map(|c| c * c).sum::<f64>().sqrt();
+        let axis: Vec<f64> = h.axis.iter().map(|c| c / axis_len).collect();
+        let r2 = h.axis_radius * h.axis_radius;
+        // Height along the axis, if within the radius of it.
+        let height = |x: &SVector<T, D>| {
+            let rel: Vec<f64> = (0..D).map(|c| x[c].to_f64() - h.surface_point[c]).collect();
+            let along: f64 = rel.iter().zip(&axis).map(|(r, a)| r * a).sum();
+            let off2: f64 = rel.iter().map(|r| r * r).sum::<f64>() - along * along;
+            (off2 <= r2).then_some(along)
+        };
+        let top = |set: &[usize], x: &dyn Fn(usize) -> SVector<T, D>| {
+            set.iter()
+                .filter_map(|&a| height(&x(a)))
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        let reference = &self.solver.body().reference;
+        let u = self.u();
+        let start = top(&mine, &|a| reference[a]);
+        let now = top(&attached, &|a| reference[a] + u[a]);
+        if start == f64::NEG_INFINITY || now == f64::NEG_INFINITY {
+            return Err(RunError::Output(format!(
+                "{key}.axis_radius: no particle of {:?} lies within {} m of the axis{}",
+                h.body,
+                h.axis_radius,
+                if start == f64::NEG_INFINITY {
+                    " (widen it to at least half a lattice spacing)"
+                } else {
+                    " any more (the front has left it; widen it)"
+                }
+            )));
+        }
+        Ok(now - start)
+    }
+
     fn set(&self, key: &str) -> Result<&[u32], RunError> {
         self.meta
             .sets
@@ -348,10 +408,12 @@ where
                     q.name()
                 )));
             }
-            Quantity::TimeStep
-            | Quantity::FragmentCount
-            | Quantity::MinPairDistance
-            | Quantity::EjectaHeight(_) => {
+            Quantity::FragmentCount => vec![s.bonds().fragments().count() as f64],
+            Quantity::EjectaHeight(h) => vec![self.ejecta_height(h)?],
+            Quantity::MinPairDistance if s.contact().is_some() => {
+                vec![s.min_contact_distance()]
+            }
+            Quantity::TimeStep | Quantity::MinPairDistance => {
                 return Err(RunError::Unsupported(format!(
                     "series quantity {:?} for peridynamic runs",
                     q.name()

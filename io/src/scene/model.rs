@@ -658,6 +658,10 @@ pub struct BondDamage {
     /// Critical equivalent plastic strain of either end (-); needs plasticity.
     #[serde(default)]
     pub critical_plastic_strain: Option<f64>,
+    /// Erosion: all bonds of a particle whose volume ratio det F falls below this break (-,
+    /// in (0, 1)).
+    #[serde(default)]
+    pub critical_jacobian: Option<f64>,
     /// Bodies it acts on. Default: all peridynamic bodies.
     #[serde(default)]
     pub bodies: Option<Vec<String>>,

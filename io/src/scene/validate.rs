@@ -1102,11 +1102,23 @@ fn effects(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: 
         }
     }
     if let Some(b) = &e.bond_damage {
-        if b.critical_stretch.is_none() && b.critical_plastic_strain.is_none() {
+        if b.critical_stretch.is_none()
+            && b.critical_plastic_strain.is_none()
+            && b.critical_jacobian.is_none()
+        {
             v.f.expected(
                 "effects.bond_damage",
                 "no breaking criterion",
-                "critical_stretch and/or critical_plastic_strain",
+                "critical_stretch, critical_plastic_strain and/or critical_jacobian",
+            );
+        }
+        if let Some(j) = b.critical_jacobian
+            && !(j > 0.0 && j < 1.0)
+        {
+            v.f.expected(
+                "effects.bond_damage.critical_jacobian",
+                format!("critical volume ratio = {j}"),
+                "a volume ratio in (0, 1), e.g. 0.2",
             );
         }
         if let Some(s) = b.critical_stretch {
