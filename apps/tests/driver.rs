@@ -583,3 +583,47 @@ fn ejecta_height_fragments_and_pair_distance_read_the_solid() {
     );
     assert_eq!(sim.quantity(&Quantity::FragmentCount).unwrap(), vec![1.0]);
 }
+
+/// The soil-blast binary (Sec. 5.3) end to end on a coarse lattice (Δ = 2 mm) for 6 µs: the
+/// scene runs through the driver and through the near-field crush (erosion takes about a
+/// hundred particles here), writes dome.csv and blast.csv, and the energy budget closes within
+/// issue 8's 2 %.
+#[test]
+fn the_soil_blast_binary_runs_its_scene_past_the_near_field_crush() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let dir = out_dir("soil-blast");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(root.join("scenes/soil-blast.toml")).unwrap();
+    let sweep = text.find("[[sweep]]").expect("the scene's sweep");
+    let text = text[..sweep].replace("end_time = 50e-6", "end_time = 6e-6")
+        + "[[sweep]]\nkey = \"lattice.spacing\"\nvalues = [2.0e-3]\nlabels = [\"coarse\"]\n";
+    let scene = dir.join("soil-blast.toml");
+    std::fs::write(&scene, text).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_soil-blast"))
+        .args(["--scene", scene.to_str().unwrap(), "--out"])
+        .arg(&dir)
+        .args(["--cases", "coarse", "--threads", "2"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let dome = pdsph_io::csv::read_table(dir.join("coarse/dome.csv")).unwrap();
+    let t = dome.column("time_s").unwrap();
+    assert!((t.last().unwrap() - 6e-6).abs() < 1e-12, "{t:?}");
+    let h = dome.column("dome_height_m").unwrap();
+    assert_eq!(h[0], 0.0);
+    assert!(h.iter().all(|x| x.is_finite()));
+    let blast = pdsph_io::csv::read_table(dir.join("blast.csv")).unwrap();
+    let e = blast.column("energy_rel_error").unwrap()[0];
+    assert!(e < 0.02, "energy budget off by {e}");
+    let fragments = blast.column("fragments").unwrap()[0];
+    assert!(
+        fragments > 1.0,
+        "no particle eroded: {fragments} fragment(s)"
+    );
+}

@@ -1,0 +1,240 @@
+//! `soil-blast [--scene FILE] [--out DIR] [--threads N] [--cases default,fine,paper]`
+//!
+//! Sec. 5.3 of the paper: a soil cylinder (R 0.03 m × h 0.02 m, Table 1 soil) with a TNT sphere
+//! (r 3.75 mm, an ideal gas at e₀ = 4.29 MJ/kg) at its centre, hybrid PD–SPH. Every case of the
+//! scene (default `scenes/soil-blast.toml`: Δ = 1 mm, 0.75 mm and 0.557 mm, about the paper's
+//! 327,709 particles) runs by the driver of `pdsph run` into `DIR/<case>/` (series, VTK frames
+//! with velocity, damage and the rest, the driver's plots); `--cases` picks some (the paper's
+//! resolution is `--cases paper`). Then, per case, from the series:
+//!
+//! - `DIR/<case>/dome.csv` (`time_s,dome_height_m,max_speed_mps`): the rise of the soil bubble
+//!   on the axis (the scene's `ejecta_height`: eroded particles are not part of it) and the
+//!   largest particle speed, solid or gas;
+//! - `DIR/blast.csv`, one row per case: the spacing, the particle counts, the end time, the
+//!   final dome height, the energy budget's largest relative departure from the chemical energy
+//!   released (kinetic + internal + strain + dissipated against the gas's initial internal
+//!   energy), the fragments at the end (with erosion on, mostly single eroded particles), the
+//!   wall time and the particle-steps per second.
+//!
+//! Acceptance (issue 8): the energy budget closes within 2 % in every case run; the final dome
+//! height changes by less than 10 % between the two finest cases run. Exit code 0 if both hold,
+//! 1 if not, 2 on bad input, 3 on a blow-up.
+
+use clap::Parser;
+use pdsph_apps::driver::RunError;
+use pdsph_apps::driver::cases::{CaseRun, SceneRuns, run_listed, series_column};
+use pdsph_io::csv::SeriesWriter;
+use pdsph_io::provenance::Provenance;
+use pdsph_io::scene::{Case, Pipeline, Scene};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "soil-blast",
+    about = "Sec. 5.3: a TNT sphere buried in a soil cylinder (hybrid PD–SPH)"
+)]
+struct Cli {
+    /// Scene file.
+    #[arg(long, default_value = "scenes/soil-blast.toml")]
+    scene: PathBuf,
+    /// Output folder (a sub-folder per case).
+    #[arg(long, default_value = "out/soil-blast")]
+    out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Comma-separated case labels to run (default: `default`; `paper` is the paper's
+    /// resolution).
+    #[arg(long, value_delimiter = ',', default_value = "default")]
+    cases: Vec<String>,
+}
+
+/// What one case measured.
+struct Verdict {
+    spacing: f64,
+    pd_particles: usize,
+    gas_particles: usize,
+    end_time: f64,
+    dome: f64,
+    energy_error: f64,
+    fragments: f64,
+    steps: u64,
+    wall_s: f64,
+}
+
+/// The lattice spacing of the case (the scene's `lattice.spacing`).
+fn spacing_of(case: &Case) -> Result<f64, RunError> {
+    case.scene
+        .lattice
+        .spacing
+        .ok_or_else(|| RunError::Output("the scene has no lattice.spacing".into()))
+}
+
+fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
+    let out = |e: pdsph_io::csv::CsvError| RunError::Output(e.to_string());
+    let time = series_column(&r.dir, "time")?;
+    let dome = series_column(&r.dir, "ejecta_height")?;
+    let speed = series_column(&r.dir, "max_speed")?;
+    let balance = series_column(&r.dir, "energy_balance")?;
+    let fragments = series_column(&r.dir, "fragment_count").unwrap_or_default();
+    let s = &r.case.scene;
+    let prov = Provenance::new(
+        "soil-blast",
+        &r.scene.source,
+        Some(&r.label),
+        s.precision.name(),
+        s.dimension,
+        rayon::current_num_threads(),
+        Pipeline::of(s).labels(),
+    );
+    let mut w = SeriesWriter::create(
+        r.dir.join("dome.csv"),
+        &["time_s", "dome_height_m", "max_speed_mps"],
+        &prov,
+    )
+    .map_err(out)?;
+    for ((t, h), v) in time.iter().zip(&dome).zip(&speed) {
+        w.row(&[*t, *h, *v]).map_err(out)?;
+    }
+    // At t = 0 the balance is the chemical energy the charge holds; all of it is released as
+    // the gas expands, and the balance (kinetic + internal + strain + dissipated) must keep it.
+    let e0 = *balance
+        .first()
+        .ok_or_else(|| RunError::Output("empty series".into()))?;
+    let energy_error = balance
+        .iter()
+        .map(|e| (e - e0).abs() / e0.abs())
+        .fold(0.0, f64::max);
+    let info = &r.summary.info;
+    Ok(Verdict {
+        spacing: spacing_of(r.case)?,
+        pd_particles: info.pd_particles,
+        gas_particles: info.gas_particles,
+        end_time: *time.last().unwrap_or(&0.0),
+        dome: *dome.last().unwrap_or(&f64::NAN),
+        energy_error,
+        fragments: fragments.last().copied().unwrap_or(f64::NAN),
+        steps: r.summary.steps,
+        wall_s: r.summary.wall_s,
+    })
+}
+
+fn write_summary(runs: &SceneRuns<Verdict>, cli: &Cli) -> Result<(), String> {
+    let prov = runs.provenance("soil-blast");
+    let mut w = SeriesWriter::create(
+        cli.out.join("blast.csv"),
+        &[
+            "spacing_m",
+            "pd_particles",
+            "sph_particles",
+            "end_time_s",
+            "dome_height_m",
+            "energy_rel_error",
+            "fragments",
+            "steps",
+            "wall_s",
+            "particle_steps_per_s",
+        ],
+        &prov,
+    )
+    .map_err(|e| e.to_string())?;
+    for (_, v) in &runs.results {
+        let n = (v.pd_particles + v.gas_particles) as f64;
+        w.row(&[
+            v.spacing,
+            v.pd_particles as f64,
+            v.gas_particles as f64,
+            v.end_time,
+            v.dome,
+            v.energy_error,
+            v.fragments,
+            v.steps as f64,
+            v.wall_s,
+            n * v.steps as f64 / v.wall_s,
+        ])
+        .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let scene = match Scene::load(&cli.scene) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("soil-blast: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let all: Vec<(String, Case)> = scene
+        .runs()
+        .into_iter()
+        .map(|c| (c.label.clone().unwrap_or_else(|| "run".into()), c.clone()))
+        .collect();
+    if let Some(bad) = cli.cases.iter().find(|c| !all.iter().any(|(l, _)| l == *c)) {
+        let labels: Vec<&str> = all.iter().map(|(l, _)| l.as_str()).collect();
+        eprintln!("soil-blast: --cases: no case {bad:?}; the scene has {labels:?}");
+        return ExitCode::from(2);
+    }
+    let cases: Vec<(String, Case)> = all
+        .into_iter()
+        .filter(|(l, _)| cli.cases.contains(l))
+        .collect();
+    let runs = match run_listed(scene, &cases, &cli.out, cli.threads, "soil-blast", verify) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("soil-blast: {e}");
+            return e.exit_code();
+        }
+    };
+    for (label, v) in &runs.results {
+        println!(
+            "{label:<8} Δ = {:<8} {} PD + {} SPH particles: dome {:.4e} m at {:.3e} s, energy \
+             budget within {:.3} %, {} fragments, {} steps in {:.1} s",
+            v.spacing,
+            v.pd_particles,
+            v.gas_particles,
+            v.dome,
+            v.end_time,
+            100.0 * v.energy_error,
+            v.fragments,
+            v.steps,
+            v.wall_s
+        );
+    }
+    if let Err(e) = write_summary(&runs, &cli) {
+        eprintln!("soil-blast: {e}");
+        return ExitCode::from(1);
+    }
+    let energy_ok = runs.results.iter().all(|(_, v)| v.energy_error <= 0.02);
+    let mut by_spacing: Vec<&Verdict> = runs.results.iter().map(|(_, v)| v).collect();
+    by_spacing.sort_by(|a, b| a.spacing.total_cmp(&b.spacing));
+    let converged = match by_spacing.as_slice() {
+        [finest, next, ..] => {
+            let change = (finest.dome - next.dome).abs() / finest.dome.abs();
+            println!(
+                "dome height: {:.4e} m (Δ = {}) against {:.4e} m (Δ = {}): {:.1} % apart (target < 10 %)",
+                finest.dome,
+                finest.spacing,
+                next.dome,
+                next.spacing,
+                100.0 * change
+            );
+            change < 0.1
+        }
+        _ => {
+            println!("one case run: no resolution comparison (run two or more with --cases)");
+            true
+        }
+    };
+    println!(
+        "energy budget within 2 % in every case: {}",
+        if energy_ok { "met" } else { "NOT met" }
+    );
+    if energy_ok && converged {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}
