@@ -555,7 +555,11 @@ fn ejecta_height_fragments_and_pair_distance_read_the_solid() {
     // At rest the rise is zero although the top particles sit Δ/2 below the surface.
     assert_eq!(sim.quantity(&front("block")).unwrap(), vec![0.0]);
     assert_eq!(sim.quantity(&Quantity::FragmentCount).unwrap(), vec![1.0]);
-    assert!(sim.quantity(&Quantity::MinPairDistance).unwrap()[0] > 0.0);
+    // In an intact lattice every pair near enough for contact is bonded: no candidate.
+    assert_eq!(
+        sim.quantity(&Quantity::MinPairDistance).unwrap(),
+        vec![f64::INFINITY]
+    );
     let err = sim.quantity(&front("gas")).unwrap_err().to_string();
     assert!(err.contains("ejecta_height.body"), "{err}");
     driver::run(

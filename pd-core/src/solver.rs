@@ -228,6 +228,8 @@ where
     grad_du: Vec<SMatrix<T, D, D>>,
     force: Vec<SVector<T, D>>,
     step_work: Vec<(T, T)>,
+    /// Particles crushed in this step's material update (erosion; see `break_bonds`).
+    crushed: Vec<bool>,
     step_force_energy: Vec<(T, T)>,
     records: Vec<Neighbour<T, D>>,
     energies: Energies,
@@ -337,6 +339,7 @@ where
             grad_du: vec![SMatrix::zeros(); n],
             force: vec![SVector::zeros(); n],
             step_work: vec![(T::zero(), T::zero()); n],
+            crushed: vec![false; n],
             step_force_energy: vec![(T::zero(), T::zero()); n],
             records: Vec::new(),
             energies: Energies::default(),
@@ -550,8 +553,12 @@ where
     pub fn states(&self) -> &[M::State] {
         &self.states
     }
-    /// The 3D Cauchy stress of particle `a`.
+    /// The 3D Cauchy stress of particle `a` (zero for an unsupported particle, which carries
+    /// none: see [`ShapeRule`]).
     pub fn stress(&self, a: usize) -> Matrix3<T> {
+        if !self.shape.supported[a] {
+            return Matrix3::zeros();
+        }
         self.model.stress3(&self.states[a])
     }
     /// The energy budget.
@@ -842,17 +849,20 @@ where
             .zip(self.grad_u[..n].par_iter_mut())
             .zip(self.grad_du[..n].par_iter())
             .zip(self.step_work.par_iter_mut())
+            .zip(self.crushed.par_iter_mut())
             .enumerate()
-            .try_for_each(|(a, (((state, h), g), work))| {
+            .try_for_each(|(a, ((((state, h), g), work), crushed))| {
+                *crushed = false;
                 if !supported[a] {
                     *work = (T::zero(), T::zero());
                     return Ok(());
                 }
-                // A particle crushed in this step is not updated: `break_bonds` erodes it.
+                // A particle crushed in this step is not updated and keeps its last admissible
+                // F (J ≥ the limit): `break_bonds` erodes it.
                 if let Some(jc) = crush
                     && jacobian(&(*h + g)) < jc
                 {
-                    *h += g;
+                    *crushed = true;
                     *work = (T::zero(), T::zero());
                     return Ok(());
                 }
@@ -877,7 +887,9 @@ where
     /// remaining (possibly lopsided) family can come out crushed or inverted although the
     /// particle was not: such a particle loses its remaining bonds too (below the erosion
     /// limit, or at det F ≤ 0 without erosion), and so on until every particle that carries
-    /// stress has an admissible F — usually one or two passes.
+    /// stress has an admissible F. A particle left without support keeps the F it had on
+    /// entry (its last admissible one), so that its volume V₀ J, which a coupled gas sees, does
+    /// not jump.
     fn break_bonds(&mut self) {
         let Some(dmg) = self.options.damage else {
             return;
@@ -896,9 +908,15 @@ where
             Some(jc) => j < jc,
             None => !(j > T::zero()),
         };
+        let mut before: Option<Vec<SMatrix<T, D, D>>> = None;
         loop {
-            // Volume ratios at the end of the step (see `Damage::critical_jacobian`).
-            let mut j: Vec<T> = self.grad_u[..n].iter().map(jacobian).collect();
+            // Volume ratios at the end of the step (see `Damage::critical_jacobian`); a
+            // particle crushed in the material update counts as J = 0.
+            let mut j: Vec<T> = self.grad_u[..n]
+                .iter()
+                .zip(&self.crushed)
+                .map(|(h, &c)| if c { T::zero() } else { jacobian(h) })
+                .collect();
             j.resize(ne, T::one());
             self.bonds.images.sync_scalars(&mut j, n);
             let (u, bonds) = (&self.u, &self.bonds);
@@ -946,10 +964,16 @@ where
             // The deformation gradient of a damaged particle is recomputed from the
             // displacements over its remaining bonds (accumulated increments would keep the old
             // K).
+            let before = before.get_or_insert_with(|| self.grad_u[..n].to_vec());
             let mut fresh = vec![SMatrix::zeros(); n];
             gradient(&self.bonds, &self.shape, &self.u, &mut fresh);
             for &a in &touched {
-                self.grad_u[a as usize] = fresh[a as usize];
+                let a = a as usize;
+                self.grad_u[a] = if self.shape.supported[a] {
+                    fresh[a]
+                } else {
+                    before[a]
+                };
             }
             self.bonds.images.sync_tensors(&mut self.grad_u, n);
         }

@@ -474,7 +474,8 @@ fn a_cylinder_wall_holds_the_body_inside() {
 /// what its elastic law resists; without erosion the particles at the wall invert within a few
 /// steps and the material update refuses the inverted F. With erosion at J = 0.2 every
 /// particle that would go below it loses all its bonds, flies on without stress, and the run
-/// goes on with finite fields; every particle still carrying stress has J ≥ 0.2.
+/// goes on with finite fields; every particle has J ≥ 0.2 (an eroded one the J it had before
+/// the crushing step, so that its volume does not jump).
 #[test]
 fn erosion_keeps_a_crushed_body_running() {
     let dx = 0.01;
@@ -519,9 +520,15 @@ fn erosion_keeps_a_crushed_body_running() {
                     && s.displacement()[a].iter().all(|c| c.is_finite()),
                 "non-finite field at particle {a}"
             );
-            if s.bonds().damage(a) < 1.0 {
-                let j = (Matrix3::identity() + s.displacement_gradient()[a]).determinant();
-                assert!(j >= 0.2, "particle {a} carries stress at J = {j}");
+            // Every particle keeps an admissible volume, eroded ones the last they had.
+            let j = (Matrix3::identity() + s.displacement_gradient()[a]).determinant();
+            assert!(j >= 0.2, "particle {a} at J = {j}");
+            if s.bonds().damage(a) == 1.0 {
+                assert_eq!(
+                    s.stress(a),
+                    Matrix3::zeros(),
+                    "eroded particle {a} keeps stress"
+                );
             }
         }
     }

@@ -17,8 +17,9 @@
 //!   wall time and the particle-steps per second.
 //!
 //! Acceptance (issue 8): the energy budget closes within 2 % in every case run; the final dome
-//! height changes by less than 10 % between the two finest cases run. Exit code 0 if both hold,
-//! 1 if not, 2 on bad input, 3 on a blow-up.
+//! height changes by less than 10 % between the two finest cases run (one case run: the
+//! energy alone decides). Exit code 0 if they hold, 1 if not (or a case fails otherwise), 2 on
+//! bad input, 3 on a blow-up (a non-finite field, an inverted particle).
 
 use clap::Parser;
 use pdsph_apps::driver::RunError;
@@ -102,10 +103,16 @@ fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
     let e0 = *balance
         .first()
         .ok_or_else(|| RunError::Output("empty series".into()))?;
+    if !(e0.is_finite() && e0 > 0.0) {
+        return Err(RunError::Output(format!(
+            "the energy at t = 0 is {e0} J; expected the charge's chemical energy (> 0)"
+        )));
+    }
+    // A non-finite row makes the error NaN, which no target accepts.
     let energy_error = balance
         .iter()
-        .map(|e| (e - e0).abs() / e0.abs())
-        .fold(0.0, f64::max);
+        .map(|e| (e - e0).abs() / e0)
+        .fold(0.0, |m: f64, x| if x.is_nan() { x } else { m.max(x) });
     let info = &r.summary.info;
     Ok(Verdict {
         spacing: spacing_of(r.case)?,
