@@ -23,10 +23,9 @@
 
 use clap::Parser;
 use pdsph_apps::driver::RunError;
-use pdsph_apps::driver::cases::{CaseRun, SceneRuns, run_listed, series_column};
+use pdsph_apps::driver::cases::{CaseRun, SceneRuns, load_cases, run_listed, series_column};
 use pdsph_io::csv::SeriesWriter;
-use pdsph_io::provenance::Provenance;
-use pdsph_io::scene::{Case, Pipeline, Scene};
+use pdsph_io::scene::Case;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -79,16 +78,7 @@ fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
     let speed = series_column(&r.dir, "max_speed")?;
     let balance = series_column(&r.dir, "energy_balance")?;
     let fragments = series_column(&r.dir, "fragment_count").unwrap_or_default();
-    let s = &r.case.scene;
-    let prov = Provenance::new(
-        "soil-blast",
-        &r.scene.source,
-        Some(&r.label),
-        s.precision.name(),
-        s.dimension,
-        rayon::current_num_threads(),
-        Pipeline::of(s).labels(),
-    );
+    let prov = r.provenance("soil-blast");
     let mut w = SeriesWriter::create(
         r.dir.join("dome.csv"),
         &["time_s", "dome_height_m", "max_speed_mps"],
@@ -167,27 +157,10 @@ fn write_summary(runs: &SceneRuns<Verdict>, cli: &Cli) -> Result<(), String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let scene = match Scene::load(&cli.scene) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("soil-blast: {e}");
-            return ExitCode::from(2);
-        }
+    let (scene, cases) = match load_cases(&cli.scene, &cli.cases, "soil-blast") {
+        Ok(x) => x,
+        Err(code) => return code,
     };
-    let all: Vec<(String, Case)> = scene
-        .runs()
-        .into_iter()
-        .map(|c| (c.label.clone().unwrap_or_else(|| "run".into()), c.clone()))
-        .collect();
-    if let Some(bad) = cli.cases.iter().find(|c| !all.iter().any(|(l, _)| l == *c)) {
-        let labels: Vec<&str> = all.iter().map(|(l, _)| l.as_str()).collect();
-        eprintln!("soil-blast: --cases: no case {bad:?}; the scene has {labels:?}");
-        return ExitCode::from(2);
-    }
-    let cases: Vec<(String, Case)> = all
-        .into_iter()
-        .filter(|(l, _)| cli.cases.contains(l))
-        .collect();
     let runs = match run_listed(scene, &cases, &cli.out, cli.threads, "soil-blast", verify) {
         Ok(r) => r,
         Err(e) => {

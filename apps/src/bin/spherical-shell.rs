@@ -23,12 +23,11 @@
 
 use clap::Parser;
 use pdsph_apps::driver::RunError;
-use pdsph_apps::driver::cases::{CaseRun, SceneRuns, run_listed, series_column};
+use pdsph_apps::driver::cases::{CaseRun, SceneRuns, load_cases, run_listed, series_column};
 use pdsph_io::csv::SeriesWriter;
 use pdsph_io::plot::{LinePlot, Series, Style, write_png};
-use pdsph_io::provenance::Provenance;
+use pdsph_io::scene::Case;
 use pdsph_io::scene::model::{self as sm, Field};
-use pdsph_io::scene::{Case, Pipeline, Scene};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -102,16 +101,7 @@ fn lame_hoop(p: f64, a: f64, b: f64, r: f64) -> f64 {
 
 fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
     let (centre, a, b, spacing) = shell_of(r.case)?;
-    let s = &r.case.scene;
-    let prov = Provenance::new(
-        "spherical-shell",
-        &r.scene.source,
-        Some(&r.label),
-        s.precision.name(),
-        s.dimension,
-        rayon::current_num_threads(),
-        Pipeline::of(s).labels(),
-    );
+    let prov = r.provenance("spherical-shell");
     let out = |e: pdsph_io::csv::CsvError| RunError::Output(e.to_string());
 
     // Fig. 5: the histories.
@@ -260,27 +250,10 @@ fn write_summary(runs: &SceneRuns<Verdict>, cli: &Cli) -> Result<(), String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let scene = match Scene::load(&cli.scene) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("spherical-shell: {e}");
-            return ExitCode::from(2);
-        }
+    let (scene, cases) = match load_cases(&cli.scene, &cli.cases, "spherical-shell") {
+        Ok(x) => x,
+        Err(code) => return code,
     };
-    let all: Vec<(String, Case)> = scene
-        .runs()
-        .into_iter()
-        .map(|c| (c.label.clone().unwrap_or_else(|| "run".into()), c.clone()))
-        .collect();
-    if let Some(bad) = cli.cases.iter().find(|c| !all.iter().any(|(l, _)| l == *c)) {
-        let labels: Vec<&str> = all.iter().map(|(l, _)| l.as_str()).collect();
-        eprintln!("spherical-shell: --cases: no case {bad:?}; the scene has {labels:?}");
-        return ExitCode::from(2);
-    }
-    let cases: Vec<(String, Case)> = all
-        .into_iter()
-        .filter(|(l, _)| cli.cases.is_empty() || cli.cases.contains(l))
-        .collect();
     let runs = match run_listed(
         scene,
         &cases,

@@ -57,6 +57,60 @@ pub struct CaseRun<'a> {
     pub sim: &'a dyn Simulation,
 }
 
+impl CaseRun<'_> {
+    /// The provenance of a verification's own files for this case (`program`, the scene, the
+    /// case label, its precision, dimension and pipeline, the threads of the pool it ran in).
+    pub fn provenance(&self, program: &str) -> Provenance {
+        let s = &self.case.scene;
+        Provenance::new(
+            program,
+            &self.scene.source,
+            Some(&self.label),
+            s.precision.name(),
+            s.dimension,
+            rayon::current_num_threads(),
+            Pipeline::of(s).labels(),
+        )
+    }
+}
+
+/// The scene's cases as (label, case; `run` for a scene without a sweep) whose labels
+/// `wanted` lists, all of them when it is empty; an unknown label is an error naming the
+/// labels the scene has.
+pub fn pick_cases(scene: &Scene, wanted: &[String]) -> Result<Vec<(String, Case)>, String> {
+    let all: Vec<(String, Case)> = scene
+        .runs()
+        .into_iter()
+        .map(|c| (c.label.clone().unwrap_or_else(|| "run".into()), c.clone()))
+        .collect();
+    if let Some(bad) = wanted.iter().find(|c| !all.iter().any(|(l, _)| l == *c)) {
+        let labels: Vec<&str> = all.iter().map(|(l, _)| l.as_str()).collect();
+        return Err(format!(
+            "--cases: no case {bad:?}; the scene has {labels:?}"
+        ));
+    }
+    Ok(all
+        .into_iter()
+        .filter(|(l, _)| wanted.is_empty() || wanted.contains(l))
+        .collect())
+}
+
+/// Loads the scene at `path` and picks its cases ([`pick_cases`]); bad input is printed as
+/// `program: message` and gives exit code 2, for a binary's `main` to return.
+pub fn load_cases(
+    path: &Path,
+    wanted: &[String],
+    program: &str,
+) -> Result<(Scene, Vec<(String, Case)>), ExitCode> {
+    let fail = |e: String| {
+        eprintln!("{program}: {e}");
+        ExitCode::from(2)
+    };
+    let scene = Scene::load(path).map_err(|e| fail(e.to_string()))?;
+    let cases = pick_cases(&scene, wanted).map_err(fail)?;
+    Ok((scene, cases))
+}
+
 /// The scene and the verification results of its cases, in case order.
 pub struct SceneRuns<V> {
     /// The scene.
