@@ -232,14 +232,8 @@ where
     fn ejecta_height(&self, h: &sm::EjectaHeight) -> Result<f64, RunError> {
         let key = "output.series.quantities.ejecta_height";
         let k = self.meta.scene.bodies.position(&h.body);
-        let bonds = self.solver.bonds();
         let mine: Vec<usize> = (0..self.len())
             .filter(|&a| Some(self.meta.body_of[a] as usize) == k)
-            .collect();
-        let attached: Vec<usize> = mine
-            .iter()
-            .copied()
-            .filter(|&a| bonds.damage(a) < T::one())
             .collect();
         if mine.is_empty() {
             return Err(RunError::Output(format!(
@@ -247,15 +241,20 @@ where
                 h.body
             )));
         }
-        let axis_len = h.axis.iter().map(|c| c * c).sum::<f64>().sqrt();
-        let axis: Vec<f64> = h.axis.iter().map(|c| c / axis_len).collect();
+        let bonds = self.solver.bonds();
+        let attached: Vec<usize> = mine
+            .iter()
+            .copied()
+            .filter(|&a| bonds.damage(a) < T::one())
+            .collect();
+        let axis = SVector::<f64, D>::from_fn(|c, _| h.axis[c]).normalize();
+        let origin = SVector::<f64, D>::from_fn(|c, _| h.surface_point[c]);
         let r2 = h.axis_radius * h.axis_radius;
         // Height along the axis, if within the radius of it.
         let height = |x: &SVector<T, D>| {
-            let rel: Vec<f64> = (0..D).map(|c| x[c].to_f64() - h.surface_point[c]).collect();
-            let along: f64 = rel.iter().zip(&axis).map(|(r, a)| r * a).sum();
-            let off2: f64 = rel.iter().map(|r| r * r).sum::<f64>() - along * along;
-            (off2 <= r2).then_some(along)
+            let rel = x.map(|c| c.to_f64()) - origin;
+            let along = rel.dot(&axis);
+            (rel.norm_squared() - along * along <= r2).then_some(along)
         };
         let top = |set: &[usize], x: &dyn Fn(usize) -> SVector<T, D>| {
             set.iter()
