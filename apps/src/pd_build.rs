@@ -21,8 +21,8 @@ use nalgebra::{SMatrix, SVector};
 use neighbors::{AnySearch, Dim, DimOps, Real, SearchMethod, morton_order};
 use pd_core::{
     Body, Bonds, Conical, Constant, Constraint, Contact, Damage, GaussianInfluence,
-    InfluenceFunction, Load, Options, Parabolic, PdError, PdSolver, RigidWall, ShapeRule,
-    Stabilization, SymmetryPlane, TimeFunction, Viscosity,
+    InfluenceFunction, Load, Options, Parabolic, PdError, PdSolver, RigidCylinder, RigidWall,
+    ShapeRule, Stabilization, SymmetryPlane, TimeFunction, Viscosity,
 };
 use pdsph_io::generate::{Particles, generate};
 use pdsph_io::scene::model as sm;
@@ -529,10 +529,17 @@ where
                 point: vector(point),
                 normal: vector::<T, D>(normal).normalize(),
             }),
-            sm::WallShape::Cylinder { .. } => {
-                return Err(BuildError::Unsupported(format!(
-                    "walls.{name}: cylindrical walls for peridynamic bodies"
-                )));
+            sm::WallShape::Cylinder { base, axis, radius } => {
+                if D != 3 {
+                    return Err(BuildError::Unsupported(format!(
+                        "walls.{name}: cylindrical walls are 3D (dimension = {D})"
+                    )));
+                }
+                solver.add_cylinder_wall(RigidCylinder {
+                    centre: vector(base),
+                    axis: vector::<T, D>(axis).normalize(),
+                    radius: T::c(*radius),
+                })?;
             }
         }
     }
