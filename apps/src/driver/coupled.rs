@@ -471,6 +471,8 @@ where
             | Quantity::ViscousDissipation
             | Quantity::StabilisationEnergy
             | Quantity::DampingDissipation
+            | Quantity::WallDissipation
+            | Quantity::ContactEnergy
             | Quantity::SolidMeanStress
             | Quantity::MaxDamage
             | Quantity::ReactionForce(_)

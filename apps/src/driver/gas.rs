@@ -599,6 +599,8 @@ where
             }
             Quantity::ViscousDissipation
             | Quantity::DampingDissipation
+            | Quantity::WallDissipation
+            | Quantity::ContactEnergy
             | Quantity::ExternalWork
             | Quantity::MinPairDistance => {
                 return Err(RunError::Unsupported(format!(

@@ -228,7 +228,8 @@ where
     /// height over `surface_point`, is what reads zero at t = 0 at every resolution and so
     /// compares across resolutions. `surface_point` places the axis. Particles that have lost
     /// every bond (eroded, or fully damaged: dust) are not part of the bubble and do not
-    /// count; fragments of two or more particles do.
+    /// count, unless `include_unbonded` says they do; fragments of two or more particles
+    /// always do.
     fn ejecta_height(&self, h: &sm::EjectaHeight) -> Result<f64, RunError> {
         let key = "output.series.quantities.ejecta_height";
         let k = self.meta.scene.bodies.position(&h.body);
@@ -245,7 +246,7 @@ where
         let attached: Vec<usize> = mine
             .iter()
             .copied()
-            .filter(|&a| bonds.damage(a) < T::one())
+            .filter(|&a| h.include_unbonded || bonds.damage(a) < T::one())
             .collect();
         let axis = SVector::<f64, D>::from_fn(|c, _| h.axis[c]).normalize();
         let origin = SVector::<f64, D>::from_fn(|c, _| h.surface_point[c]);
@@ -358,6 +359,8 @@ where
             Quantity::ViscousDissipation => vec![e.viscous_dissipation],
             Quantity::StabilisationEnergy => vec![e.stabilization],
             Quantity::DampingDissipation => vec![e.damping_dissipation],
+            Quantity::WallDissipation => vec![e.wall_dissipation],
+            Quantity::ContactEnergy => vec![e.contact],
             Quantity::ExternalWork => vec![e.external_work + e.constraint_work],
             Quantity::EnergyBalance => vec![e.balance()],
             Quantity::LinearMomentum => s.momentum().iter().copied().collect(),

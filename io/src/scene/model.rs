@@ -1292,6 +1292,10 @@ pub enum Quantity {
     StabilisationEnergy,
     /// Work of damping forces (J).
     DampingDissipation,
+    /// Kinetic energy the solids lost at rigid walls (perfectly plastic impacts) (J).
+    WallDissipation,
+    /// Potential of the short-range contact forces between solid particles (J).
+    ContactEnergy,
     /// Work of external loads and prescribed motions (J).
     ExternalWork,
     /// Chemical energy released by detonation (J).
@@ -1352,6 +1356,8 @@ impl Quantity {
             Quantity::ViscousDissipation => "viscous_dissipation",
             Quantity::StabilisationEnergy => "stabilisation_energy",
             Quantity::DampingDissipation => "damping_dissipation",
+            Quantity::WallDissipation => "wall_dissipation",
+            Quantity::ContactEnergy => "contact_energy",
             Quantity::ExternalWork => "external_work",
             Quantity::ChemicalEnergy => "chemical_energy",
             Quantity::EnergyBalance => "energy_balance",
@@ -1398,6 +1404,10 @@ pub struct EjectaHeight {
     pub axis: Vec<f64>,
     /// Particles within this distance of the axis count (m).
     pub axis_radius: f64,
+    /// Whether particles that have lost every bond (eroded, or fully damaged: dust) count as
+    /// the front too (default false: only particles with a bond left form it).
+    #[serde(default)]
+    pub include_unbonded: bool,
 }
 
 /// Front radius of a gas.

@@ -1473,6 +1473,13 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
                         "a quantity this scene computes",
                     );
                 }
+                Quantity::ContactEnergy if scene.effects.contact.is_none() => {
+                    v.f.expected(
+                        &p,
+                        "contact_energy needs [effects.contact]",
+                        "a quantity this scene computes",
+                    );
+                }
                 Quantity::MinPairDistance if scene.effects.contact.is_none() => {
                     v.f.expected(
                         &p,
