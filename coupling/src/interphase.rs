@@ -68,6 +68,9 @@ pub enum CouplingError {
         /// The particle count.
         expected: usize,
     },
+    /// The zone holds the cross-species pairs only ([`InterphaseZone::build_cross`]) and the
+    /// computation needs every pair.
+    CrossOnly(&'static str),
 }
 
 impl std::fmt::Display for CouplingError {
@@ -83,6 +86,11 @@ impl std::fmt::Display for CouplingError {
             } => write!(
                 f,
                 "{what}: {len} entries; expected one per particle ({expected})"
+            ),
+            CouplingError::CrossOnly(what) => write!(
+                f,
+                "{what} needs every pair of the zone; it was built with the cross-species \
+                 pairs only (expected InterphaseZone::build)"
             ),
         }
     }
@@ -123,8 +131,9 @@ fn check(what: &'static str, len: usize, expected: usize) -> Result<(), Coupling
 /// The mixed neighbourhoods of a set of particles of both species, and its cross-species part.
 #[derive(Clone, Debug)]
 pub struct InterphaseZone {
-    /// Every neighbour within either particle's support, both species (symmetric).
-    all: NeighborList,
+    /// Every neighbour within either particle's support, both species (symmetric); `None` for
+    /// a zone built with [`InterphaseZone::build_cross`].
+    all: Option<NeighborList>,
     /// The neighbours of the other species only.
     cross: NeighborList,
     /// Particles with at least one neighbour of the other species, ascending.
@@ -163,7 +172,118 @@ impl InterphaseZone {
             .filter(|&a| !nested[a as usize].is_empty())
             .collect();
         Ok(Self {
-            all,
+            all: Some(all),
+            cross: NeighborList::from_nested(&nested),
+            members,
+        })
+    }
+
+    /// The cross-species part of [`InterphaseZone::build`] alone — the same pairs, under the
+    /// same rule (|x_A − x_B|² ≤ max(κ h_A, κ h_B)², evaluated in `T`), the same sorted rows
+    /// and members — without the same-species pairs, which is all the coupled step needs.
+    ///
+    /// The symmetric search of `build` covers, for every particle, the largest support of the
+    /// whole set, and a gas that has expanded (h grown to many lattice spacings) makes that a
+    /// sphere holding thousands of solid particles for every solid particle. Here the larger
+    /// species is binned once into cells of its own largest support, and each particle of the
+    /// smaller species looks up only the cells within max(its support, that largest support):
+    /// the work scales with the cross pairs, not with the largest support of all.
+    pub fn build_cross<T: Real, const D: usize, K: Kernel<T, D>>(
+        kernel: &K,
+        x: &[SVector<T, D>],
+        h: &[T],
+        species: &[Species],
+    ) -> Result<Self, CouplingError>
+    where
+        Dim<D>: DimOps<D>,
+    {
+        use rayon::prelude::*;
+        use std::collections::HashMap;
+        check("smoothing lengths", h.len(), x.len())?;
+        check("species", species.len(), x.len())?;
+        neighbors::check_positive("smoothing length", h).map_err(SphError::from)?;
+        neighbors::check_positions(x).map_err(NeighborError::from)?;
+        let support: Vec<T> = h.iter().map(|&h| kernel.support_radius(h)).collect();
+        let (solids, gases): (Vec<u32>, Vec<u32>) =
+            (0..x.len() as u32).partition(|&a| species[a as usize] == Species::Solid);
+        let (bulk, query) = if solids.len() >= gases.len() {
+            (solids, gases)
+        } else {
+            (gases, solids)
+        };
+        let mut nested: Vec<Vec<u32>> = vec![Vec::new(); x.len()];
+        if bulk.is_empty() || query.is_empty() {
+            return Ok(Self {
+                all: None,
+                cross: NeighborList::from_nested(&nested),
+                members: Vec::new(),
+            });
+        }
+        let reach = bulk
+            .iter()
+            .map(|&b| support[b as usize].to_f64())
+            .fold(0.0, f64::max);
+        let cell = reach.max(f64::MIN_POSITIVE);
+        let key = |p: &SVector<T, D>| -> [i64; D] {
+            std::array::from_fn(|k| (p[k].to_f64() / cell).floor() as i64)
+        };
+        let mut grid: HashMap<[i64; D], Vec<u32>> = HashMap::new();
+        for &b in &bulk {
+            grid.entry(key(&x[b as usize])).or_default().push(b);
+        }
+        let hits: Vec<Vec<u32>> = query
+            .par_iter()
+            .map(|&q| {
+                let (xq, sq) = (&x[q as usize], support[q as usize]);
+                let r = sq.to_f64().max(reach);
+                let lo: [i64; D] =
+                    std::array::from_fn(|k| ((xq[k].to_f64() - r) / cell).floor() as i64);
+                let hi: [i64; D] =
+                    std::array::from_fn(|k| ((xq[k].to_f64() + r) / cell).floor() as i64);
+                let mut found = Vec::new();
+                let mut c = lo;
+                'cells: loop {
+                    if let Some(list) = grid.get(&c) {
+                        for &b in list {
+                            let xb = &x[b as usize];
+                            let mut d2 = T::zero();
+                            for k in 0..D {
+                                let d = xb[k] - xq[k];
+                                d2 += d * d;
+                            }
+                            let rr = sq.max(support[b as usize]);
+                            if d2 <= rr * rr {
+                                found.push(b);
+                            }
+                        }
+                    }
+                    // Next cell of the box lo..=hi (odometer order).
+                    for k in 0..D {
+                        if c[k] < hi[k] {
+                            c[k] += 1;
+                            continue 'cells;
+                        }
+                        c[k] = lo[k];
+                    }
+                    break;
+                }
+                found
+            })
+            .collect();
+        for (&q, found) in query.iter().zip(&hits) {
+            for &b in found {
+                nested[q as usize].push(b);
+                nested[b as usize].push(q);
+            }
+        }
+        for row in &mut nested {
+            row.sort_unstable();
+        }
+        let members = (0..x.len() as u32)
+            .filter(|&a| !nested[a as usize].is_empty())
+            .collect();
+        Ok(Self {
+            all: None,
             cross: NeighborList::from_nested(&nested),
             members,
         })
@@ -172,7 +292,7 @@ impl InterphaseZone {
     /// A zone without particles.
     pub fn empty() -> Self {
         Self {
-            all: NeighborList::new(),
+            all: Some(NeighborList::new()),
             cross: NeighborList::new(),
             members: Vec::new(),
         }
@@ -191,15 +311,16 @@ impl InterphaseZone {
         let mut members: Vec<u32> = self.members.iter().map(|&k| index[k as usize]).collect();
         members.sort_unstable();
         Self {
-            all: lift(&self.all),
+            all: self.all.as_ref().map(lift),
             cross: lift(&self.cross),
             members,
         }
     }
 
-    /// Every neighbour, both species.
-    pub fn all(&self) -> &NeighborList {
-        &self.all
+    /// Every neighbour, both species; `None` for a zone built with
+    /// [`InterphaseZone::build_cross`].
+    pub fn all(&self) -> Option<&NeighborList> {
+        self.all.as_ref()
     }
 
     /// The neighbours of the other species.
@@ -413,7 +534,11 @@ pub fn mixed_corrections<T: Real, const D: usize, K: Kernel<T, D>>(
 where
     Dim<D>: DimOps<D>,
 {
-    Ok(correction_matrices(kernel, x, volume, h, &zone.all)?)
+    let all = zone
+        .all
+        .as_ref()
+        .ok_or(CouplingError::CrossOnly("mixed_corrections"))?;
+    Ok(correction_matrices(kernel, x, volume, h, all)?)
 }
 
 /// An SPH particle seen by a peridynamic one (Eqs. 36–37): the Cauchy stress σ = −p I and the

@@ -32,7 +32,7 @@
 use crate::interphase::{CouplingError, InterphaseZone, PairState, Species};
 use constitutive::ConstitutiveModel;
 use nalgebra::{SMatrix, SVector};
-use neighbors::{CellList, Dim, DimOps, Real};
+use neighbors::{Dim, DimOps, Real};
 use pd_core::PdSolver;
 use sph_core::gas::GasSolver;
 use sph_core::{EquationOfState, Kernel};
@@ -45,7 +45,6 @@ where
     pd: PdSolver<T, D, M>,
     gas: GasSolver<T, D, K, E>,
     kernel: K,
-    search: CellList<T, D>,
     zone: InterphaseZone,
     /// Indices (solids first, then gases) of the particles the zone search considers.
     candidates: Vec<u32>,
@@ -98,7 +97,6 @@ where
             pd,
             gas,
             kernel,
-            search: CellList::new(),
             zone: InterphaseZone::empty(),
             candidates: Vec::new(),
             species,
@@ -259,7 +257,7 @@ where
             .iter()
             .map(|&a| self.species[a as usize])
             .collect();
-        let local = InterphaseZone::build(&self.kernel, &mut self.search, &cx, &ch, &cs)?;
+        let local = InterphaseZone::build_cross(&self.kernel, &cx, &ch, &cs)?;
         self.zone = local.lift(&self.candidates, x.len());
         Ok(())
     }

@@ -209,8 +209,8 @@ fn at_rest_forces(own_tensors: bool) -> (Vec<SVector<f64, 3>>, Vec<bool>, f64) {
     let sigma = vec![SMatrix::<f64, 3, 3>::identity() * -p; n];
     let zone = InterphaseZone::build(&kernel, &mut CellList::new(), &x, &h, &species).unwrap();
     let solid = |a: usize| species[a] == Species::Solid;
-    let ss = sublist(zone.all(), |a, b| solid(a) && solid(b));
-    let gg = sublist(zone.all(), |a, b| !solid(a) && !solid(b));
+    let ss = sublist(zone.all().unwrap(), |a, b| solid(a) && solid(b));
+    let gg = sublist(zone.all().unwrap(), |a, b| !solid(a) && !solid(b));
     let tensors = if own_tensors {
         let k =
             pd_core::shape_tensors(&KernelInfluence::new(kernel), &x, &vol, &horizon, &ss).unwrap();
@@ -332,4 +332,54 @@ fn viscosity_across_species_dissipates_on_approach_only() {
     // Separating: no viscous term at all.
     let opening = vec![Vector2::zeros(), Vector2::new(5.0, 0.0)];
     assert_eq!(run(&opening, None), run(&opening, visc));
+}
+
+/// The cross-only zone is the full zone's cross part exactly (same pairs, rows, members), in
+/// 2D and 3D, f32 and f64, with either species the larger, and with some particles' supports
+/// grown to a third of the box (an expanded gas, which is what the cross-only search is for).
+fn cross_only_matches_full<T: Real, const D: usize>(seed: u64, n: usize)
+where
+    Dim<D>: DimOps<D>,
+{
+    let kernel = CubicSpline;
+    let (x, _, _, mut h, mut species, _) = cloud::<T, D>(seed, n);
+    for grow in [false, true] {
+        if grow {
+            for (k, hk) in h.iter_mut().enumerate() {
+                if k % 17 == 0 && species[k] == Species::Gas {
+                    *hk = T::c(0.15);
+                }
+            }
+        }
+        for flip in [false, true] {
+            if flip {
+                // Make the gas the larger species.
+                for (k, s) in species.iter_mut().enumerate() {
+                    if k % 3 == 0 {
+                        *s = Species::Gas;
+                    }
+                }
+            }
+            let full =
+                InterphaseZone::build(&kernel, &mut CellList::new(), &x, &h, &species).unwrap();
+            let cross = InterphaseZone::build_cross(&kernel, &x, &h, &species).unwrap();
+            assert!(cross.all().is_none());
+            assert_eq!(cross.members(), full.members(), "grow {grow}, flip {flip}");
+            assert!(!full.members().is_empty());
+            for a in 0..n {
+                assert_eq!(
+                    cross.cross().neighbors(a),
+                    full.cross().neighbors(a),
+                    "particle {a}, grow {grow}, flip {flip}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn the_cross_only_zone_is_the_full_zones_cross_part() {
+    cross_only_matches_full::<f64, 2>(11, 600);
+    cross_only_matches_full::<f64, 3>(12, 800);
+    cross_only_matches_full::<f32, 3>(13, 800);
 }
