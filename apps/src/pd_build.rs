@@ -524,6 +524,13 @@ where
         if !applies(&w.bodies, body_name) {
             continue;
         }
+        if w.friction != 0.0 {
+            return Err(BuildError::Unsupported(format!(
+                "walls.{name}.friction = {}: rigid walls of peridynamic bodies are frictionless \
+                 (expected 0)",
+                w.friction
+            )));
+        }
         match &w.shape {
             sm::WallShape::Plane { point, normal } => solver.add_wall(RigidWall {
                 point: vector(point),

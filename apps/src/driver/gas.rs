@@ -291,6 +291,12 @@ where
                 "walls.{name}: cylindrical walls for gases"
             )));
         };
+        if w.friction != 0.0 {
+            return Err(unsupported(format!(
+                "walls.{name}.friction = {}: a gas wall reflects without friction (expected 0)",
+                w.friction
+            )));
+        }
         let nonzero: Vec<usize> = (0..D)
             .filter(|&k| normal.get(k).is_some_and(|v| *v != 0.0))
             .collect();

@@ -1438,7 +1438,12 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
                         "a quantity this scene computes",
                     );
                 }
-                Quantity::StrainEnergy | Quantity::SolidMeanStress if !any_solid => {
+                Quantity::StrainEnergy
+                | Quantity::SolidMeanStress
+                | Quantity::WallDissipation
+                | Quantity::ContactEnergy
+                    if !any_solid =>
+                {
                     v.f.expected(
                         &p,
                         format!("{} needs a solid body", q.name()),

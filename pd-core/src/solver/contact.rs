@@ -100,12 +100,15 @@ where
         let bonds = &self.bonds;
         let list = &self.contact.list;
         let (vol, horizon) = (&self.body.volume, &self.body.horizon);
+        // A family row is sorted ascending (the neighbour search's contract), so whether a
+        // and b share an intact bond is a binary search, not a scan of a's ~100 bonds for
+        // each of its contact candidates.
         let bonded = |a: usize, b: usize| {
-            let r = bonds.list.offsets()[a]..bonds.list.offsets()[a + 1];
-            bonds.list.indices()[r.clone()]
-                .iter()
-                .zip(&bonds.w_own[r])
-                .any(|(&j, &w)| j as usize == b && w > T::zero())
+            let start = bonds.list.offsets()[a];
+            let row = &bonds.list.indices()[start..bonds.list.offsets()[a + 1]];
+            debug_assert!(row.windows(2).all(|w| w[0] < w[1]));
+            row.binary_search(&(b as u32))
+                .is_ok_and(|k| bonds.w_own[start + k] > T::zero())
         };
         let (forces, stats): (Vec<SVector<T, D>>, Vec<(f64, f64)>) = (0..n)
             .into_par_iter()
