@@ -43,7 +43,10 @@
 //! state's L1 norm over the tube (by |u*| × length for u); `gas-ball` — `energy`, the largest
 //! relative drift of total energy; `material-point` — `path_stress`, a Drucker–Prager point
 //! along a strain path against fine f64 steps ([`crate::material_point`]; no scene: the
-//! `[material_point]` table is the base and axis keys are relative to it).
+//! `[material_point]` table is the base and axis keys are relative to it); `buried-charge` —
+//! `bubble`, |h(0.5 ms) / h_ref − 1| of the scene's `ejecta_height`, against the sweep file's
+//! `reference = h_ref` (m: the finest run one could afford; there is no exact answer, so this
+//! is a convergence study, and `reference` is refused for the other verifications).
 //!
 //! Outputs ([`write_outputs`]): `OUT/<sweep>.csv` with the header
 //! `case,<one column per axis>,error,wall_s,peak_mib` (a failed run has `NaN` error; why it
@@ -68,7 +71,9 @@
 //! floats.
 
 use crate::driver::RunError;
-use crate::driver::cases::{CaseRun, max_relative_drift, run_listed};
+use crate::driver::cases::{
+    BUBBLE_TIME, CaseRun, interpolate, max_relative_drift, run_listed, series_column,
+};
 use crate::material_point::{MaterialPointConfig, StressPath};
 use pdsph_io::csv::SeriesWriter;
 use pdsph_io::plot::{LinePlot, Series, Style, write_png_log_log};
@@ -132,6 +137,9 @@ pub enum Verification {
     /// A Drucker–Prager material point along a strain path against fine f64 steps
     /// ([`crate::material_point`]); no scene.
     MaterialPoint,
+    /// A buried charge's soil bubble (the scene's `ejecta_height`) at 0.5 ms against the
+    /// sweep's `reference` (the finest resolution one could afford): a convergence study.
+    BuriedCharge,
 }
 
 impl Verification {
@@ -143,6 +151,7 @@ impl Verification {
             Verification::Sod => "sod",
             Verification::GasBall => "gas-ball",
             Verification::MaterialPoint => "material-point",
+            Verification::BuriedCharge => "buried-charge",
         }
     }
 
@@ -154,6 +163,7 @@ impl Verification {
             Verification::Sod => &["l1_rho", "l1_u", "l1_p"],
             Verification::GasBall => &["energy"],
             Verification::MaterialPoint => &["path_stress"],
+            Verification::BuriedCharge => &["bubble"],
         }
     }
 
@@ -175,10 +185,18 @@ impl Verification {
             (Verification::MaterialPoint, _) => {
                 "largest ‖σ − σ_ref‖ at 10 checkpoints / largest ‖σ_ref‖"
             }
+            (Verification::BuriedCharge, _) => {
+                "|h(0.5 ms) / h_ref − 1| of the soil bubble, h_ref the sweep's reference"
+            }
         }
     }
 
-    fn measure(self, measure: &str, r: &CaseRun<'_>) -> Result<f64, RunError> {
+    fn measure(
+        self,
+        measure: &str,
+        reference: Option<f64>,
+        r: &CaseRun<'_>,
+    ) -> Result<f64, RunError> {
         match self {
             Verification::SoilColumn => {
                 let (z, u_top, linear) = crate::soil_column::static_error(r)?;
@@ -222,6 +240,22 @@ impl Verification {
             Verification::MaterialPoint => Err(RunError::Output(
                 "the material point is not a scene case".into(),
             )),
+            Verification::BuriedCharge => {
+                let h_ref = reference.ok_or_else(|| {
+                    RunError::Output("buried-charge needs the sweep's reference".into())
+                })?;
+                let t = series_column(&r.dir, "time")?;
+                let h = series_column(&r.dir, "ejecta_height")?;
+                let at = interpolate(&t, &h, BUBBLE_TIME);
+                if at.is_nan() {
+                    return Err(RunError::Output(format!(
+                        "the series ends at t = {:e} s, before the bubble's {BUBBLE_TIME:e} s \
+                         (or its height there is not a number)",
+                        t.last().copied().unwrap_or(0.0)
+                    )));
+                }
+                Ok((at / h_ref - 1.0).abs())
+            }
         }
     }
 }
@@ -260,6 +294,11 @@ pub struct SweepFile {
     /// Error targets for the report's recommendations.
     #[serde(default)]
     pub targets: Vec<f64>,
+    /// The reference value a convergence study compares with (`buried-charge`: the bubble
+    /// height at 0.5 ms of the finest run one could afford, m); required there, refused
+    /// elsewhere.
+    #[serde(default)]
+    pub reference: Option<f64>,
     /// Axes that define the problem rather than a choice of method (a strain path, an
     /// equation of state): Pareto fronts and recommendations are made per problem.
     #[serde(default)]
@@ -449,6 +488,23 @@ impl Sweep {
         }
         if spec.axes.is_empty() {
             return Err(input("axis: expected at least one [[axis]] table".into()));
+        }
+        match (spec.case, spec.reference) {
+            (Verification::BuriedCharge, Some(r)) if r.is_finite() && r != 0.0 => {}
+            (Verification::BuriedCharge, r) => {
+                return Err(input(format!(
+                    "reference: {}; buried-charge compares with it (expected the finest \
+                     run's bubble height at 0.5 ms, a finite non-zero number in m)",
+                    r.map_or("missing".to_string(), |r| format!("{r} is unusable"))
+                )));
+            }
+            (_, Some(_)) => {
+                return Err(input(format!(
+                    "reference: {} measures against an exact answer (expected no reference)",
+                    spec.case.name()
+                )));
+            }
+            (_, None) => {}
         }
         for (i, t) in spec.targets.iter().enumerate() {
             if !(*t > 0.0) || !t.is_finite() {
@@ -884,6 +940,7 @@ pub fn run(sweep: Sweep, out: &Path, threads: Option<usize>) -> Result<SweepRuns
                 let t0 = Instant::now();
                 let kind = sweep.spec.case;
                 let measure = sweep.measure();
+                let reference = sweep.spec.reference;
                 let result = run_listed(
                     scene,
                     &[(point.label.clone(), case)],
@@ -892,7 +949,7 @@ pub fn run(sweep: Sweep, out: &Path, threads: Option<usize>) -> Result<SweepRuns
                     "pdsph sweep",
                     |r| {
                         Ok((
-                            kind.measure(measure, r)?,
+                            kind.measure(measure, reference, r)?,
                             r.sim.reference().len(),
                             r.summary.steps,
                         ))

@@ -550,6 +550,7 @@ fn ejecta_height_fragments_and_pair_distance_read_the_solid() {
             surface_point: vec![0.3, 0.3, 1.2],
             axis: vec![0.0, 0.0, 2.0],
             axis_radius: 0.15,
+            include_unbonded: false,
         })
     };
     // At rest the rise is zero although the top particles sit Δ/2 below the surface.
@@ -630,4 +631,73 @@ fn the_soil_blast_binary_runs_its_scene_past_the_near_field_crush() {
         fragments > 1.0,
         "no particle eroded: {fragments} fragment(s)"
     );
+}
+
+/// The buried-charge binary (Bergeron's barrel, Fig. 12) end to end on a small barrel
+/// (radius 0.15 m) at Δ = 15 mm for 60 µs, both depths of burial: the scene runs through the
+/// driver with the cylindrical wall, the C4 (JWL) charge and erosion; the per-depth files are
+/// written; the energy budget closes within issue 8's 2 % and the shallower charge's bubble
+/// is the higher (the binary's own acceptance, exit code 0, with a single spacing).
+#[test]
+fn the_buried_charge_binary_runs_both_depths() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let dir = out_dir("buried-charge");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(root.join("scenes/buried-charge.toml")).unwrap();
+    let sweep = text.find("[[sweep]]").expect("the scene's sweep");
+    let text = text[..sweep]
+        .replace("radius = 0.4572", "radius = 0.15")
+        .replace("end_time = 0.8e-3", "end_time = 60e-6")
+        .replace("interval = 0.05e-3", "interval = 30e-6")
+        + "[[sweep]]\nkey = \"bodies.c4.geometry.charge.top\"\n\
+           values = [[0.0, 0.0, 0.6807], [0.0, 0.0, 0.6307]]\nlabels = [\"dob3\", \"dob8\"]\n\
+           [[sweep]]\nkey = \"lattice.spacing\"\nvalues = [0.015]\nlabels = [\"coarse\"]\n";
+    assert_eq!(text.matches("radius = 0.15").count(), 2, "body and wall");
+    let scene = dir.join("buried-charge.toml");
+    std::fs::write(&scene, text).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_buried-charge"))
+        .args(["--scene", scene.to_str().unwrap(), "--out"])
+        .arg(&dir)
+        .args(["--cases", "dob3-coarse,dob8-coarse", "--threads", "2"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let read = |f: &str| pdsph_io::csv::read_table(dir.join(f)).unwrap();
+    let (b3, b8) = (read("bubble_dob3.csv"), read("bubble_dob8.csv"));
+    let (h3, h8) = (
+        b3.column("height_m").unwrap(),
+        b8.column("height_m").unwrap(),
+    );
+    assert_eq!((h3[0], h8[0]), (0.0, 0.0));
+    assert!(
+        h3.last().unwrap() > h8.last().unwrap(),
+        "{:?} against {:?}",
+        h3.last(),
+        h8.last()
+    );
+    let summary = read("buried.csv");
+    let dob = summary.column("dob_m").unwrap();
+    assert!(
+        (dob[0] - 0.03).abs() < 1e-12 && (dob[1] - 0.08).abs() < 1e-12,
+        "{dob:?}"
+    );
+    for e in summary.column("energy_rel_error").unwrap() {
+        assert!(e < 0.02, "energy budget off by {e}");
+    }
+    assert!(dir.join("bubble_dob3.png").exists() && dir.join("bubble_dob8.png").exists());
+    // The budget's wall and contact terms are in the series (the balance includes them).
+    let series = read("dob3-coarse/series.csv");
+    for (name, lower) in [("wall_dissipation", 0.0), ("contact_energy", 0.0)] {
+        let col = series.column(name).unwrap();
+        assert!(
+            col.iter().all(|x| x.is_finite() && *x >= lower),
+            "{name}: {col:?}"
+        );
+    }
 }

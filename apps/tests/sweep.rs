@@ -174,6 +174,11 @@ fn bad_sweep_files_name_the_field_and_what_was_expected() {
             &["convergence", "repeats a value"],
             2,
         ),
+        (
+            format!("reference = 0.3\n{axis}"),
+            &["reference", "expected no reference"],
+            2,
+        ),
     ];
     for (body, needles, code) in cases {
         let e = load_err(&body);
@@ -183,6 +188,23 @@ fn bad_sweep_files_name_the_field_and_what_was_expected() {
         }
         assert_eq!(e.exit_code(), code, "{msg}");
     }
+    // A convergence study without its reference.
+    let dir = tmp("bad-reference");
+    let f = dir.join("bubble.toml");
+    let scene = scenes().join("buried-charge.toml");
+    std::fs::write(
+        &f,
+        format!(
+            "case = \"buried-charge\"\nscene = {:?}\n{axis}",
+            scene.display().to_string()
+        ),
+    )
+    .unwrap();
+    let msg = Sweep::load(&f).unwrap_err().to_string();
+    assert!(
+        msg.contains("reference: missing") && msg.contains("finest"),
+        "{msg}"
+    );
 }
 
 #[test]

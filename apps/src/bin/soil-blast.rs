@@ -23,7 +23,9 @@
 
 use clap::Parser;
 use pdsph_apps::driver::RunError;
-use pdsph_apps::driver::cases::{CaseRun, SceneRuns, load_cases, run_listed, series_column};
+use pdsph_apps::driver::cases::{
+    CaseRun, SceneRuns, chemical_energy_error, load_cases, run_listed, series_column,
+};
 use pdsph_io::csv::SeriesWriter;
 use pdsph_io::scene::Case;
 use std::path::PathBuf;
@@ -76,7 +78,6 @@ fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
     let time = series_column(&r.dir, "time")?;
     let dome = series_column(&r.dir, "ejecta_height")?;
     let speed = series_column(&r.dir, "max_speed")?;
-    let balance = series_column(&r.dir, "energy_balance")?;
     let fragments = series_column(&r.dir, "fragment_count").unwrap_or_default();
     let prov = r.provenance("soil-blast");
     let mut w = SeriesWriter::create(
@@ -88,21 +89,7 @@ fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
     for ((t, h), v) in time.iter().zip(&dome).zip(&speed) {
         w.row(&[*t, *h, *v]).map_err(out)?;
     }
-    // At t = 0 the balance is the chemical energy the charge holds; all of it is released as
-    // the gas expands, and the balance (kinetic + internal + strain + dissipated) must keep it.
-    let e0 = *balance
-        .first()
-        .ok_or_else(|| RunError::Output("empty series".into()))?;
-    if !(e0.is_finite() && e0 > 0.0) {
-        return Err(RunError::Output(format!(
-            "the energy at t = 0 is {e0} J; expected the charge's chemical energy (> 0)"
-        )));
-    }
-    // A non-finite row makes the error NaN, which no target accepts.
-    let energy_error = balance
-        .iter()
-        .map(|e| (e - e0).abs() / e0)
-        .fold(0.0, |m: f64, x| if x.is_nan() { x } else { m.max(x) });
+    let energy_error = chemical_energy_error(&r.dir)?;
     let info = &r.summary.info;
     Ok(Verdict {
         spacing: spacing_of(r.case)?,

@@ -218,6 +218,24 @@ pub fn series_column(dir: &Path, name: &str) -> Result<Vec<f64>, RunError> {
         .ok_or_else(|| RunError::Output(format!("the scene's series has no {name} column")))
 }
 
+/// The time a buried charge's soil bubble is compared at across resolutions (issue 8, 9): 0.5 ms.
+pub const BUBBLE_TIME: f64 = 0.5e-3;
+
+/// `values` at time `t` by linear interpolation of the series (`times` increasing); NaN
+/// outside it.
+pub fn interpolate(times: &[f64], values: &[f64], t: f64) -> f64 {
+    let k = times.partition_point(|&s| s < t);
+    if k == times.len() || (k == 0 && times[0] != t) {
+        return f64::NAN;
+    }
+    if times[k] == t {
+        return values[k];
+    }
+    let (t0, t1) = (times[k - 1], times[k]);
+    let w = (t - t0) / (t1 - t0);
+    values[k - 1] * (1.0 - w) + values[k] * w
+}
+
 /// The largest |q(t) − q(0)| / |q(0)| of a series column (e.g. `energy_balance`).
 pub fn max_relative_drift(dir: &Path, name: &str) -> Result<f64, RunError> {
     let q = series_column(dir, name)?;
@@ -227,4 +245,42 @@ pub fn max_relative_drift(dir: &Path, name: &str) -> Result<f64, RunError> {
         )));
     };
     Ok(q.iter().map(|v| ((v - q0) / q0).abs()).fold(0.0, f64::max))
+}
+
+/// The energy budget of a blast: the largest |E(t) − E(0)| / E(0) of the series column
+/// `energy_balance`, where E(0) is the chemical energy the charge holds at t = 0 (kinetic +
+/// internal + strain + dissipated must keep all of it as the gas expands). A non-finite row
+/// makes the error NaN, which no target accepts; an E(0) that is not a positive energy is an
+/// error.
+pub fn chemical_energy_error(dir: &Path) -> Result<f64, RunError> {
+    let balance = series_column(dir, "energy_balance")?;
+    let e0 = *balance
+        .first()
+        .ok_or_else(|| RunError::Output("empty series".into()))?;
+    if !(e0.is_finite() && e0 > 0.0) {
+        return Err(RunError::Output(format!(
+            "the energy at t = 0 is {e0} J; expected the charge's chemical energy (> 0)"
+        )));
+    }
+    Ok(balance
+        .iter()
+        .map(|e| (e - e0).abs() / e0)
+        .fold(0.0, |m: f64, x| if x.is_nan() { x } else { m.max(x) }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::interpolate;
+
+    #[test]
+    fn interpolation_is_linear_inside_the_series_and_nan_outside() {
+        let (t, v) = ([0.0, 1.0, 3.0], [0.0, 2.0, 0.0]);
+        assert_eq!(interpolate(&t, &v, 0.0), 0.0);
+        assert_eq!(interpolate(&t, &v, 0.5), 1.0);
+        assert_eq!(interpolate(&t, &v, 2.0), 1.0);
+        assert_eq!(interpolate(&t, &v, 3.0), 0.0);
+        assert!(interpolate(&t, &v, 3.5).is_nan());
+        assert!(interpolate(&t, &v, -0.5).is_nan());
+        assert!(interpolate(&[], &[], 0.0).is_nan());
+    }
 }
