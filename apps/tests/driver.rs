@@ -551,6 +551,7 @@ fn ejecta_height_fragments_and_pair_distance_read_the_solid() {
             axis: vec![0.0, 0.0, 2.0],
             axis_radius: 0.15,
             include_unbonded: false,
+            surface_depth: None,
         })
     };
     // At rest the rise is zero although the top particles sit Δ/2 below the surface.
@@ -585,6 +586,29 @@ fn ejecta_height_fragments_and_pair_distance_read_the_solid() {
     assert!(
         (rise - expected).abs() <= 1e-15,
         "{rise} against {expected}"
+    );
+    // The surface layer alone (reference height within 5 cm of the top layer's 1.15 m).
+    let skin = sim
+        .quantity(&Quantity::EjectaHeight(EjectaHeight {
+            body: "block".into(),
+            surface_point: vec![0.3, 0.3, 1.2],
+            axis: vec![0.0, 0.0, 2.0],
+            axis_radius: 0.15,
+            include_unbonded: false,
+            surface_depth: Some(0.05),
+        }))
+        .unwrap()[0];
+    let expected_skin = (0..x.len())
+        .filter(|&i| {
+            let [a, b, z] = x[i];
+            (a - 0.3).powi(2) + (b - 0.3).powi(2) <= 0.15f64.powi(2) && z >= 1.15 - 0.05
+        })
+        .map(|i| x[i][2] + u[3 * i + 2])
+        .fold(f64::NEG_INFINITY, f64::max)
+        - 1.15;
+    assert!(
+        (skin - expected_skin).abs() <= 1e-15,
+        "{skin} against {expected_skin}"
     );
     assert_eq!(sim.quantity(&Quantity::FragmentCount).unwrap(), vec![1.0]);
 }

@@ -229,7 +229,8 @@ where
     /// compares across resolutions. `surface_point` places the axis. Particles that have lost
     /// every bond (eroded, or fully damaged: dust) are not part of the bubble and do not
     /// count, unless `include_unbonded` says they do; fragments of two or more particles
-    /// always do.
+    /// always do. With `surface_depth`, only particles that started within that depth of the
+    /// top (on the axis) count: the surface layer's own rise.
     fn ejecta_height(&self, h: &sm::EjectaHeight) -> Result<f64, RunError> {
         let key = "output.series.quantities.ejecta_height";
         let k = self.meta.scene.bodies.position(&h.body);
@@ -243,11 +244,7 @@ where
             )));
         }
         let bonds = self.solver.bonds();
-        let attached: Vec<usize> = mine
-            .iter()
-            .copied()
-            .filter(|&a| h.include_unbonded || bonds.damage(a) < T::one())
-            .collect();
+        let reference = &self.solver.body().reference;
         let axis = SVector::<f64, D>::from_fn(|c, _| h.axis[c]).normalize();
         let origin = SVector::<f64, D>::from_fn(|c, _| h.surface_point[c]);
         let r2 = h.axis_radius * h.axis_radius;
@@ -262,9 +259,21 @@ where
                 .filter_map(|&a| height(&x(a)))
                 .fold(f64::NEG_INFINITY, f64::max)
         };
-        let reference = &self.solver.body().reference;
         let u = self.u();
         let start = top(&mine, &|a| reference[a]);
+        // Those that form the front: with a bond left (unless unbonded ones count too), and
+        // within `surface_depth` of the top in the reference configuration if it is given.
+        let skin = |a: usize| {
+            h.surface_depth.is_none_or(|depth| {
+                let rel = reference[a].map(|c| c.to_f64()) - origin;
+                rel.dot(&axis) >= start - depth
+            })
+        };
+        let attached: Vec<usize> = mine
+            .iter()
+            .copied()
+            .filter(|&a| (h.include_unbonded || bonds.damage(a) < T::one()) && skin(a))
+            .collect();
         let now = top(&attached, &|a| reference[a] + u[a]);
         if start == f64::NEG_INFINITY || now == f64::NEG_INFINITY {
             return Err(RunError::Output(format!(

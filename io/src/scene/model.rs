@@ -1408,6 +1408,12 @@ pub struct EjectaHeight {
     /// the front too (default false: only particles with a bond left form it).
     #[serde(default)]
     pub include_unbonded: bool,
+    /// Only particles whose reference position lies within this depth (m) below the highest
+    /// reference position near the axis count: with a depth under one spacing, the rise of
+    /// the surface layer itself (the skin of the soil bubble), whatever overtakes it from
+    /// below. Default: every particle of the body.
+    #[serde(default)]
+    pub surface_depth: Option<f64>,
 }
 
 /// Front radius of a gas.

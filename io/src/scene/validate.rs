@@ -1523,6 +1523,9 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
                         "axis radius",
                         "m",
                     );
+                    if let Some(depth) = eh.surface_depth {
+                        v.positive(&format!("{q}.surface_depth"), depth, "surface depth", "m");
+                    }
                 }
                 Quantity::ReactionForce(rf) if scene.boundaries.get(&rf.boundary).is_none() => {
                     v.f.expected(
