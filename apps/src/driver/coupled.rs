@@ -25,7 +25,13 @@
 //!   (solid + gas kinetic + gas internal − that work) stays a conservation check;
 //! - **time step**: the votes of the solid (2/ω_max from the Krylov–Schur estimate, times the
 //!   CFL number, found once, as for a solid alone) and of the gas (its CFL, force and density
-//!   votes at the current state);
+//!   votes at the current state). The estimate costs a few hundred force evaluations (minutes
+//!   for a million particles), and in a blast the gas's step is far below the solid's: while
+//!   the gas's vote is below the solid's conservative bound (0.9 × 2/√λ̄ with λ̄ the Gershgorin
+//!   bound, which 2/ω_max never undercuts, times the CFL number over 0.9), the estimate cannot
+//!   change the step and is not made; it is made (at the state of that moment) the first time
+//!   the gas's vote reaches the bound. A run whose gas stays below the bound takes the same
+//!   steps as with the estimate made at the start;
 //! - checkpoints are not supported yet (the coupling forces are not part of the solid's
 //!   snapshot): `restore` refuses.
 
@@ -231,6 +237,7 @@ where
                 info,
                 control,
                 vote: None,
+                vote_floor: None,
                 last_dt: 0.0,
             }))
         }
@@ -264,6 +271,9 @@ where
     control: Option<PressureControl>,
     /// The solid's stable-step vote, found once.
     vote: Option<f64>,
+    /// A lower bound of the solid's vote that costs no eigenvalue estimate (CFL runs only),
+    /// found once; `Some(None)` when the scene fixes Δt (the vote is then cheap itself).
+    vote_floor: Option<Option<f64>>,
     /// The last step taken (s).
     last_dt: f64,
 }
@@ -530,14 +540,27 @@ where
         false
     }
     fn stable_dt(&mut self) -> Result<Vec<(&'static str, f64)>, RunError> {
-        // The solid's vote, found once (as for a solid alone).
-        let vote = match self.vote {
-            Some(v) => v,
-            None => super::pd::solid_vote(self.solver.pd(), self.pd_meta.scene())?,
-        };
-        self.vote = Some(vote);
         // The gas's vote (its fixed step when the scene gives one, as for a gas alone).
         let gas = super::gas::gas_vote(self.solver.gas_mut())?;
+        // The solid's vote, found once (as for a solid alone), and only once it could set the
+        // step: 2/ω_max ≥ 2/√λ̄ = stable_time_step / 0.9, so with the CFL number c the vote
+        // is at least c × stable_time_step / 0.9.
+        if self.vote.is_none() {
+            let scene = self.pd_meta.scene();
+            let floor = *self.vote_floor.get_or_insert_with(|| {
+                scene.time.dt.is_none().then(|| {
+                    scene.time.cfl.unwrap_or(0.9) * self.solver.pd().stable_time_step().to_f64()
+                        / 0.9
+                })
+            });
+            if let Some(floor) = floor
+                && gas < floor
+            {
+                return Ok(vec![("peridynamics", floor), ("sph", gas)]);
+            }
+            self.vote = Some(super::pd::solid_vote(self.solver.pd(), scene)?);
+        }
+        let vote = self.vote.expect("found above");
         Ok(vec![("peridynamics", vote), ("sph", gas)])
     }
     fn step(&mut self, dt: f64) -> Result<(), RunError> {
