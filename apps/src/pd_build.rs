@@ -536,7 +536,12 @@ where
                 point: vector(point),
                 normal: vector::<T, D>(normal).normalize(),
             }),
-            sm::WallShape::Cylinder { base, axis, radius } => {
+            sm::WallShape::Cylinder {
+                base,
+                axis,
+                radius,
+                length,
+            } => {
                 if D != 3 {
                     return Err(BuildError::Unsupported(format!(
                         "walls.{name}: cylindrical walls are 3D (dimension = {D})"
@@ -546,6 +551,7 @@ where
                     centre: vector(base),
                     axis: vector::<T, D>(axis).normalize(),
                     radius: T::c(*radius),
+                    length: length.map(T::c),
                 })?;
             }
         }

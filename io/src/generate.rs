@@ -677,7 +677,12 @@ fn walls_and_domain<T: Real, const D: usize>(
                         let p = pad(point);
                         (0..d).map(|k| (x[k] - p[k]) * n[k]).sum::<f64>() / nn >= -eps
                     }
-                    WallShape::Cylinder { base, axis, radius } => {
+                    WallShape::Cylinder {
+                        base,
+                        axis,
+                        radius,
+                        length,
+                    } => {
                         let a = pad(axis);
                         let an = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
                         let v = {
@@ -686,7 +691,9 @@ fn walls_and_domain<T: Real, const D: usize>(
                         };
                         let s_ = (v[0] * a[0] + v[1] * a[1] + v[2] * a[2]) / an;
                         let r2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2] - s_ * s_;
-                        r2.max(0.0).sqrt() <= radius + eps
+                        // Beyond a finite wall's extent a particle is free.
+                        let beyond = length.is_some_and(|l| s_ < 0.0 || s_ > l);
+                        beyond || r2.max(0.0).sqrt() <= radius + eps
                     }
                 };
                 bad += (!ok) as usize;

@@ -228,7 +228,8 @@ pub struct RigidWall<T: Real, const D: usize> {
 /// A rigid cylindrical wall the particles inside cannot cross (a barrel): free space is
 /// {x : |x_⊥| ≤ radius}, x_⊥ the part of x − centre normal to the unit `axis` (3D), or
 /// x − centre itself with a zero axis (a circle in 2D). A particle found outside is put back on
-/// it and loses its outward normal velocity, as at a [`RigidWall`].
+/// it and loses its outward normal velocity, as at a [`RigidWall`]. With a `length`, the wall
+/// spans 0 ≤ (x − centre)·axis ≤ length only (a barrel's rim: what flies out over it is free).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RigidCylinder<T: Real, const D: usize> {
     /// A point on the axis.
@@ -237,14 +238,23 @@ pub struct RigidCylinder<T: Real, const D: usize> {
     pub axis: SVector<T, D>,
     /// Radius (m).
     pub radius: T,
+    /// Axial extent from `centre` along `axis` (m); `None`: infinite.
+    pub length: Option<T>,
 }
 
 impl<T: Real, const D: usize> RigidCylinder<T, D> {
     /// The gap to the wall (negative outside) and the unit normal into the free side at `x`;
-    /// `None` on the axis itself (no direction, and never outside).
+    /// `None` on the axis itself (no direction, and never outside) and beyond the wall's
+    /// axial extent.
     pub(crate) fn gap(&self, x: &SVector<T, D>) -> Option<(T, SVector<T, D>)> {
         let d = x - self.centre;
-        let radial = d - self.axis * d.dot(&self.axis);
+        let along = d.dot(&self.axis);
+        if let Some(l) = self.length
+            && (along < T::zero() || along > l)
+        {
+            return None;
+        }
+        let radial = d - self.axis * along;
         let r = radial.norm();
         (r > T::zero()).then(|| (self.radius - r, -radial / r))
     }
@@ -253,6 +263,26 @@ impl<T: Real, const D: usize> RigidCylinder<T, D> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_barrel_of_finite_length_holds_only_within_its_rim() {
+        let barrel = RigidCylinder::<f64, 3> {
+            centre: SVector::zeros(),
+            axis: SVector::new(0.0, 0.0, 1.0),
+            radius: 1.0,
+            length: Some(2.0),
+        };
+        let (gap, n) = barrel.gap(&SVector::new(1.5, 0.0, 1.0)).unwrap();
+        assert_eq!(gap, -0.5);
+        assert_eq!(n, SVector::new(-1.0, 0.0, 0.0));
+        assert!(barrel.gap(&SVector::new(1.5, 0.0, 2.5)).is_none());
+        assert!(barrel.gap(&SVector::new(1.5, 0.0, -0.5)).is_none());
+        let infinite = RigidCylinder {
+            length: None,
+            ..barrel
+        };
+        assert_eq!(infinite.gap(&SVector::new(1.5, 0.0, 2.5)).unwrap().0, -0.5);
+    }
 
     #[test]
     fn time_functions() {

@@ -481,6 +481,17 @@ where
                 ),
             });
         }
+        if let Some(l) = wall.length
+            && (!(l.is_finite() && l > T::zero()) || axis == 0.0)
+        {
+            return Err(PdError::BadBoundary {
+                what: format!(
+                    "cylinder wall: length {} with |axis| {axis}; expected a finite length > 0 \
+                     along a unit axis",
+                    l.to_f64()
+                ),
+            });
+        }
         self.cylinders.push(wall);
         Ok(())
     }

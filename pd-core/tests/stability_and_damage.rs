@@ -439,6 +439,7 @@ fn a_cylinder_wall_holds_the_body_inside() {
         centre: SVector::<f64, 2>::zeros(),
         axis: SVector::zeros(),
         radius,
+        length: None,
     };
     assert!(
         s.add_cylinder_wall(RigidCylinder {

@@ -777,14 +777,18 @@ pub enum WallShape {
         /// Normal into the allowed side.
         normal: Vec<f64>,
     },
-    /// Infinite circular cylinder; particles stay inside (3D).
+    /// Circular cylinder; particles stay inside (3D).
     Cylinder {
-        /// A point of the axis (m).
+        /// A point of the axis (m): the base of a finite cylinder.
         base: Vec<f64>,
         /// Axis direction.
         axis: Vec<f64>,
         /// Radius (m).
         radius: f64,
+        /// Length from `base` along `axis` (m); default infinite. Beyond it the wall is not
+        /// there (a barrel's rim).
+        #[serde(default)]
+        length: Option<f64>,
     },
 }
 

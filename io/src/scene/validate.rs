@@ -693,7 +693,20 @@ pub fn validate(scene: &SceneFile, source: &SceneSource) -> Findings {
                 v.vector(&format!("{p}.shape.plane.point"), point, d, "wall point");
                 v.direction(&format!("{p}.shape.plane.normal"), normal, d, "wall normal");
             }
-            WallShape::Cylinder { base, axis, radius } => {
+            WallShape::Cylinder {
+                base,
+                axis,
+                radius,
+                length,
+            } => {
+                if let Some(l) = length {
+                    v.positive(
+                        &format!("{p}.shape.cylinder.length"),
+                        *l,
+                        "wall length",
+                        "m",
+                    );
+                }
                 if d != 3 {
                     v.f.expected(
                         format!("{p}.shape.cylinder"),
