@@ -613,6 +613,25 @@ fn ejecta_height_fragments_and_pair_distance_read_the_solid() {
     assert_eq!(sim.quantity(&Quantity::FragmentCount).unwrap(), vec![1.0]);
 }
 
+/// Runs a verification binary on `scene` into `dir` with the cases listed, on 2 threads, and
+/// asserts it exits 0 (its own acceptance checks held); returns its standard output.
+fn run_verification(exe: &str, scene: &Path, dir: &Path, cases: &str) -> String {
+    let out = std::process::Command::new(exe)
+        .args(["--scene", scene.to_str().unwrap(), "--out"])
+        .arg(dir)
+        .args(["--cases", cases, "--threads", "2"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
+}
+
 /// The soil-blast binary (Sec. 5.3) end to end on a coarse lattice (Δ = 2 mm) for 6 µs: the
 /// scene runs through the driver and through the near-field crush (erosion takes about a
 /// hundred particles here), writes dome.csv and blast.csv, and the energy budget closes within
@@ -628,19 +647,7 @@ fn the_soil_blast_binary_runs_its_scene_past_the_near_field_crush() {
         + "[[sweep]]\nkey = \"lattice.spacing\"\nvalues = [2.0e-3]\nlabels = [\"coarse\"]\n";
     let scene = dir.join("soil-blast.toml");
     std::fs::write(&scene, text).unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_soil-blast"))
-        .args(["--scene", scene.to_str().unwrap(), "--out"])
-        .arg(&dir)
-        .args(["--cases", "coarse", "--threads", "2"])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{text}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_verification(env!("CARGO_BIN_EXE_soil-blast"), &scene, &dir, "coarse");
     let dome = pdsph_io::csv::read_table(dir.join("coarse/dome.csv")).unwrap();
     let t = dome.column("time_s").unwrap();
     assert!((t.last().unwrap() - 6e-6).abs() < 1e-12, "{t:?}");
@@ -679,18 +686,11 @@ fn the_buried_charge_binary_runs_both_depths() {
     assert_eq!(text.matches("radius = 0.15").count(), 2, "body and wall");
     let scene = dir.join("buried-charge.toml");
     std::fs::write(&scene, text).unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_buried-charge"))
-        .args(["--scene", scene.to_str().unwrap(), "--out"])
-        .arg(&dir)
-        .args(["--cases", "dob3-coarse,dob8-coarse", "--threads", "2"])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{text}\n{}",
-        String::from_utf8_lossy(&out.stderr)
+    run_verification(
+        env!("CARGO_BIN_EXE_buried-charge"),
+        &scene,
+        &dir,
+        "dob3-coarse,dob8-coarse",
     );
     let read = |f: &str| pdsph_io::csv::read_table(dir.join(f)).unwrap();
     let (b3, b8) = (read("bubble_dob3.csv"), read("bubble_dob8.csv"));

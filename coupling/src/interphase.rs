@@ -116,6 +116,20 @@ impl From<NeighborError> for CouplingError {
     }
 }
 
+/// The kernel supports κ h of a zone's particles, after checking its inputs agree in length
+/// and the smoothing lengths are positive.
+fn supports<T: Real, const D: usize, K: Kernel<T, D>>(
+    kernel: &K,
+    x: &[SVector<T, D>],
+    h: &[T],
+    species: &[Species],
+) -> Result<Vec<T>, CouplingError> {
+    check("smoothing lengths", h.len(), x.len())?;
+    check("species", species.len(), x.len())?;
+    neighbors::check_positive("smoothing length", h).map_err(SphError::from)?;
+    Ok(h.iter().map(|&h| kernel.support_radius(h)).collect())
+}
+
 fn check(what: &'static str, len: usize, expected: usize) -> Result<(), CouplingError> {
     if len == expected {
         Ok(())
@@ -154,10 +168,7 @@ impl InterphaseZone {
     where
         Dim<D>: DimOps<D>,
     {
-        check("smoothing lengths", h.len(), x.len())?;
-        check("species", species.len(), x.len())?;
-        neighbors::check_positive("smoothing length", h).map_err(SphError::from)?;
-        let support: Vec<T> = h.iter().map(|&h| kernel.support_radius(h)).collect();
+        let support = supports(kernel, x, h, species)?;
         let all = search.find(x, Radius::PerParticle(&support), SearchMode::Symmetric)?;
         let nested: Vec<Vec<u32>> = (0..x.len())
             .map(|a| {
@@ -199,11 +210,8 @@ impl InterphaseZone {
     {
         use rayon::prelude::*;
         use std::collections::HashMap;
-        check("smoothing lengths", h.len(), x.len())?;
-        check("species", species.len(), x.len())?;
-        neighbors::check_positive("smoothing length", h).map_err(SphError::from)?;
+        let support = supports(kernel, x, h, species)?;
         neighbors::check_positions(x).map_err(NeighborError::from)?;
-        let support: Vec<T> = h.iter().map(|&h| kernel.support_radius(h)).collect();
         let (solids, gases): (Vec<u32>, Vec<u32>) =
             (0..x.len() as u32).partition(|&a| species[a as usize] == Species::Solid);
         let (bulk, query) = if solids.len() >= gases.len() {

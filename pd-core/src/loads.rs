@@ -230,6 +230,9 @@ pub struct RigidWall<T: Real, const D: usize> {
 /// x − centre itself with a zero axis (a circle in 2D). A particle found outside is put back on
 /// it and loses its outward normal velocity, as at a [`RigidWall`]. With a `length`, the wall
 /// spans 0 ≤ (x − centre)·axis ≤ length only (a barrel's rim: what flies out over it is free).
+/// A particle that flew out over the rim and falls back below it outside the radius is put
+/// back inside like any other (the wall has no outer face); a blast's first milliseconds do
+/// not meet this, a run long enough for ejecta to fall back would.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RigidCylinder<T: Real, const D: usize> {
     /// A point on the axis.

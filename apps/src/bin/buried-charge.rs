@@ -8,8 +8,9 @@
 //! sensitivity the issue asks for); every case picked runs by the driver of `pdsph run` into
 //! `DIR/<case>/` (series, VTK frames, the driver's plots). Then:
 //!
-//! - `DIR/<case>/bubble.csv` (`time_s,height_m`): the soil bubble, the ejecta front on the axis
-//!   above the original surface (the scene's `ejecta_height`);
+//! - `DIR/<case>/bubble.csv` (`time_s,height_m`): the soil bubble above the original surface
+//!   on the axis, the scene's `ejecta_height` (in scenes/buried-charge.toml the surface layer's
+//!   own rise, `surface_depth`);
 //! - `DIR/bubble_dob3.csv`, `DIR/bubble_dob8.csv` (`time_s,height_m`): the same for the finest
 //!   case run with the base sand (the scene's `[materials.sand.drucker_prager]` as written) at
 //!   each depth — not written for a depth run with sand variants only — and

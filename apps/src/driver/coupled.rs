@@ -29,9 +29,11 @@
 //!   for a million particles), and in a blast the gas's step is far below the solid's: while
 //!   the gas's vote is below the solid's conservative bound (0.9 × 2/√λ̄ with λ̄ the Gershgorin
 //!   bound, which 2/ω_max never undercuts, times the CFL number over 0.9), the estimate cannot
-//!   change the step and is not made; it is made (at the state of that moment) the first time
-//!   the gas's vote reaches the bound. A run whose gas stays below the bound takes the same
-//!   steps as with the estimate made at the start;
+//!   change the step and is not made; it is made (at the state of that moment, announced on
+//!   stderr; if it fails there, the bound, itself a stable step, stands in) the first time the
+//!   gas's vote reaches the bound. A run whose gas stays below the bound takes the same steps
+//!   as with the estimate made at the start; one whose gas starts above it makes the estimate
+//!   at t = 0 as before;
 //! - checkpoints are not supported yet (the coupling forces are not part of the solid's
 //!   snapshot): `restore` refuses.
 
@@ -556,9 +558,28 @@ where
             if let Some(floor) = floor
                 && gas < floor
             {
-                return Ok(vec![("peridynamics", floor), ("sph", gas)]);
+                return Ok(vec![("peridynamics (bound)", floor), ("sph", gas)]);
             }
-            self.vote = Some(super::pd::solid_vote(self.solver.pd(), scene)?);
+            // Made now, at the current state (at t = 0 for a run whose gas starts above the
+            // bound). Past t = 0 the solid may be plastic, damaged and in contact, where the
+            // estimate may not converge: then the bound, which is a stable step, stands in.
+            self.vote = Some(match (floor, self.solver.time() > 0.0) {
+                (Some(floor), true) => {
+                    eprintln!(
+                        "pdsph: the gas's step reached the solid's bound at t = {:e} s: \
+                         estimating the solid's stable step at this state",
+                        self.solver.time()
+                    );
+                    super::pd::solid_vote(self.solver.pd(), scene).unwrap_or_else(|e| {
+                        eprintln!(
+                            "pdsph: warning: the estimate failed ({e}); the solid's bound \
+                             {floor:e} s stands in"
+                        );
+                        floor
+                    })
+                }
+                _ => super::pd::solid_vote(self.solver.pd(), scene)?,
+            });
         }
         let vote = self.vote.expect("found above");
         Ok(vec![("peridynamics", vote), ("sph", gas)])
