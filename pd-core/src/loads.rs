@@ -269,22 +269,23 @@ mod tests {
 
     #[test]
     fn a_barrel_of_finite_length_holds_only_within_its_rim() {
+        use nalgebra::Vector3;
         let barrel = RigidCylinder::<f64, 3> {
             centre: SVector::zeros(),
-            axis: SVector::new(0.0, 0.0, 1.0),
+            axis: Vector3::new(0.0, 0.0, 1.0),
             radius: 1.0,
             length: Some(2.0),
         };
-        let (gap, n) = barrel.gap(&SVector::new(1.5, 0.0, 1.0)).unwrap();
+        let (gap, n) = barrel.gap(&Vector3::new(1.5, 0.0, 1.0)).unwrap();
         assert_eq!(gap, -0.5);
-        assert_eq!(n, SVector::new(-1.0, 0.0, 0.0));
-        assert!(barrel.gap(&SVector::new(1.5, 0.0, 2.5)).is_none());
-        assert!(barrel.gap(&SVector::new(1.5, 0.0, -0.5)).is_none());
+        assert_eq!(n, Vector3::new(-1.0, 0.0, 0.0));
+        assert!(barrel.gap(&Vector3::new(1.5, 0.0, 2.5)).is_none());
+        assert!(barrel.gap(&Vector3::new(1.5, 0.0, -0.5)).is_none());
         let infinite = RigidCylinder {
             length: None,
             ..barrel
         };
-        assert_eq!(infinite.gap(&SVector::new(1.5, 0.0, 2.5)).unwrap().0, -0.5);
+        assert_eq!(infinite.gap(&Vector3::new(1.5, 0.0, 2.5)).unwrap().0, -0.5);
     }
 
     #[test]

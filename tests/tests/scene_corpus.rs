@@ -91,7 +91,7 @@ fn the_paper_examples_are_expressed() {
     assert_eq!(s.cases.len(), 25);
     assert!(s.case(Some("4kPa-ramp-krylov-f32")).is_some());
     let s = Scene::load(root().join("scenes/buried-charge.toml")).unwrap();
-    let c = s.case(Some("dob8-paper")).unwrap();
+    let c = s.case(Some("dob8-paper-sand")).unwrap();
     let (n, _) = particles(&s, c).unwrap();
     assert!((900_000..1_100_000).contains(&n), "{n} particles");
     let s = Scene::load(root().join("scenes/soil-blast.toml")).unwrap();
