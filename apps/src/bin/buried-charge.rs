@@ -95,6 +95,14 @@ impl Verdict {
     }
 }
 
+/// The depths of burial run, in whole centimetres, ascending and each once.
+fn depths(results: &[(String, Verdict)]) -> Vec<i64> {
+    let mut dobs: Vec<i64> = results.iter().map(|(_, v)| v.dob_cm()).collect();
+    dobs.sort_unstable();
+    dobs.dedup();
+    dobs
+}
+
 fn bad(m: String) -> RunError {
     RunError::Output(m)
 }
@@ -225,10 +233,7 @@ fn write_outputs(runs: &SceneRuns<Verdict>, cli: &Cli) -> Result<(), String> {
         ])
         .map_err(e)?;
     }
-    let mut dobs: Vec<i64> = runs.results.iter().map(|(_, v)| v.dob_cm()).collect();
-    dobs.sort_unstable();
-    dobs.dedup();
-    for dob in dobs {
+    for dob in depths(&runs.results) {
         let at: Vec<&(String, Verdict)> = runs
             .results
             .iter()
@@ -383,10 +388,7 @@ fn main() -> ExitCode {
         println!("no pair of depths at the same spacing and sand: ordering not checked");
     }
     // Convergence at 0.5 ms, per depth, base sand.
-    let mut dobs: Vec<i64> = res.iter().map(|(_, v)| v.dob_cm()).collect();
-    dobs.sort_unstable();
-    dobs.dedup();
-    for dob in dobs {
+    for dob in depths(res) {
         let mut at: Vec<&Verdict> = res
             .iter()
             .map(|(_, v)| v)
