@@ -725,3 +725,55 @@ fn the_buried_charge_binary_runs_both_depths() {
         );
     }
 }
+
+/// The ideal-gas ball (γ = 1.4, e₀ = 4.29 MJ/kg, R = 5 cm) at Δ = 7.5 mm with the cubic
+/// spline, the sweep case that stopped at step 292 (docs/accuracy-cost.md): the spline's
+/// pairing instability leaves isolated pairs at the edge, whose continuity density reaches zero
+/// as they separate, and the time step collapses. With the density floor (the default) the run
+/// reaches its end (the driver's guard checks every field for NaN) and the energy balance
+/// holds within the 0.5 %; with
+/// the floor off (`sph.density_floor = 0`) the same run still collapses, so the test can fail.
+#[test]
+fn the_density_floor_keeps_an_isolated_pair_from_collapsing() {
+    let text = |floor: &str| {
+        gas_ball(400)
+            .replace("spacing = 0.005", "spacing = 0.0075")
+            .replace("radius = 0.02", "radius = 0.05")
+            .replace("smoothing_length_ratio = 1.5", "smoothing_length_ratio = 1.2")
+            .replace(
+                "[materials.tnt.jwl]\nreference_density = 1630.0\na = 371.2e9\nb = 3.231e9\nr1 = 4.15\nr2 = 0.95\nomega = 0.30\ndetonation_energy = 7.0e9",
+                "[materials.tnt.ideal_gas]\ngamma = 1.4",
+            )
+            .replace(
+                "variable_smoothing_length = true }",
+                &format!("variable_smoothing_length = true{floor} }}"),
+            )
+    };
+    let off = scene(&text(", density_floor = 0.0"));
+    let e = driver::run(
+        &off,
+        &off.cases[0],
+        build(&off).as_mut(),
+        &RunOptions::new(out_dir("floor-off")),
+    )
+    .unwrap_err();
+    let RunError::BlowUp { what, .. } = &e else {
+        panic!("expected the time step to collapse without the floor, got {e}");
+    };
+    assert!(what.contains("time step collapsed"), "{what}");
+
+    let on = scene(&text(""));
+    let dir = out_dir("floor-on");
+    driver::run(
+        &on,
+        &on.cases[0],
+        build(&on).as_mut(),
+        &RunOptions::new(&dir),
+    )
+    .expect("the floored run reaches its end");
+    let balance = driver::cases::series_column(&dir, "energy_balance").unwrap();
+    let e0 = balance[0];
+    let drift = balance.iter().fold(0.0f64, |m, e| m.max((e - e0).abs())) / e0;
+    println!("floored ball: energy drift {drift:.2e} over 400 steps");
+    assert!(drift < 5e-3, "energy drift {drift}");
+}

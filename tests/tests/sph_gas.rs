@@ -642,12 +642,16 @@ fn bad_input_is_a_named_error() {
 
 /// A run whose time step collapses stops with an error naming the particle that set it:
 /// Sod with the mass-weighted form and continuity density, whose first right particle
-/// (h 8× its left neighbours') is compressed into a spike at the contact (docs/sph.md).
+/// (h 8× its left neighbours') is compressed into a spike at the contact (docs/sph.md). The
+/// density floor is off: with it (the default) the particle's continuity density is held at a
+/// tenth of its kernel sum and the run reaches its end, with p* 6 % low (measured), which is
+/// what the mass-weighted form is worth there.
 #[test]
 fn a_collapsing_time_step_is_a_named_error() {
     let mut cfg = shock_tube::ShockTubeConfig::default();
     cfg.solver.form = PressureForm::Mass;
     cfg.solver.density = DensityForm::Continuity;
+    cfg.solver.density_floor = 0.0;
     match shock_tube::run_one(&cfg, 400) {
         Err(pdsph_apps::common::RunError::Sph(SphError::TimeStepCollapse {
             particle,

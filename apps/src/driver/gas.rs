@@ -157,6 +157,7 @@ where
             || b.sph.density != first.sph.density
             || b.sph.kernel_correction != first.sph.kernel_correction
             || b.sph.variable_smoothing_length != first.sph.variable_smoothing_length
+            || b.sph.density_floor != first.sph.density_floor
             || format!("{:?}", b.detonation) != format!("{:?}", first.detonation)
             || format!("{:?}", b.pressure_control) != format!("{:?}", first.pressure_control)
     }) {
@@ -269,6 +270,7 @@ where
             beta: v.beta,
             epsilon: v.epsilon,
         }),
+        density_floor: opts.density_floor,
         time_step: TimeStepControl {
             cfl: s.time.cfl.unwrap_or(TimeStepControl::default().cfl),
             fixed: s.time.dt,

@@ -222,6 +222,21 @@ pub struct GasConfig {
     /// after 2,000 steps without a cap). Particles at the cap lose neighbours as they fly off
     /// and move ballistically, which is what near-vacuum gas does. `f64::INFINITY` for none.
     pub h_max_factor: f64,
+    /// With continuity density, the density of a particle is kept at or above this fraction
+    /// of its kernel sum Σ_B m_B W_AB (self included; the summation density), and does not
+    /// fall further while it is there. Continuity density can drift below what a particle's
+    /// kernel sees once its neighbourhood has gone sparse: an isolated pair of particles at the
+    /// edge of a gas expanding into vacuum (a pair the cubic spline's pairing instability
+    /// made) has Dρ/Dt = m v_AB·∇W whatever its density, which reaches zero in finite time as
+    /// the pair separates, and with it the volume m/ρ, the acceleration and the time step
+    /// collapse (measured: the ideal-gas ball at Δ = 7.5 mm with the cubic spline stopped at
+    /// step 292). The floor is a consistency bound, not a model: 0.1 keeps it an order of
+    /// magnitude below the density of every ordinary particle (interior particles have their
+    /// kernel sum within a few % of their density, free-surface ones about half of it, and the
+    /// 8 : 1 contact of the Sod tube leaves the first low-density particle at an estimated 0.2
+    /// of its kernel sum). The energy equation keeps its pressure work, so total energy stays conserved when
+    /// the floor holds. 0 turns it off.
+    pub density_floor: f64,
     /// Artificial viscosity, if any.
     pub viscosity: Option<Viscosity>,
     /// Time-step control.
@@ -242,6 +257,7 @@ impl Default for GasConfig {
             m_min: 0.25,
             smoothing: SmoothingLength::default(),
             h_max_factor: 10.0,
+            density_floor: 0.1,
             viscosity: Some(Viscosity::default()),
             time_step: TimeStepControl::default(),
             skin: 0.15,
@@ -511,6 +527,9 @@ struct Rate<T: Real, const D: usize> {
     de: T,
     /// max over approaching neighbours of |μ| (for the CFL vote).
     mu: T,
+    /// The lowest density continuity may give the particle: `density_floor` × its kernel sum
+    /// Σ_B m_B W_AB (self included) at the evaluation (0 for summation density or no floor).
+    rho_floor: T,
 }
 
 impl<T: Real, const D: usize> Default for Rate<T, D> {
@@ -520,6 +539,7 @@ impl<T: Real, const D: usize> Default for Rate<T, D> {
             acc: SVector::zeros(),
             de: T::zero(),
             mu: T::zero(),
+            rho_floor: T::zero(),
         }
     }
 }
@@ -961,8 +981,8 @@ where
                     *x += *vh * full;
                     *v = *vh + r.acc * half;
                     if !summation {
-                        *rh = advance(*rho, r.drho, half);
-                        *rho = advance(*rh, r.drho, half);
+                        *rh = advance(*rho, r.drho, half).max(r.rho_floor);
+                        *rho = advance(*rh, r.drho, half).max(r.rho_floor);
                     }
                     *eh = advance(*e, r.de, half);
                     *e = advance(*eh, r.de, half);
@@ -1005,7 +1025,7 @@ where
             .for_each(|(v, rho, e, vh, rh, eh, r)| {
                 *v = *vh + r.acc * half;
                 if !summation {
-                    *rho = advance(*rh, r.drho, half);
+                    *rho = advance(*rh, r.drho, half).max(r.rho_floor);
                 }
                 *e = advance(*eh, r.de, half);
             });
@@ -1366,12 +1386,24 @@ where
             });
         let eps2 = eps * eps;
         let half = T::c(0.5);
+        let floor = if self.cfg.density == DensityForm::Continuity {
+            T::c(self.cfg.density_floor)
+        } else {
+            T::zero()
+        };
+        let floored = floor > T::zero();
         self.rates
             .par_iter_mut()
             .enumerate()
             .with_min_len(MIN_LEN)
             .for_each(|(a, out)| {
                 let na = &nb[a];
+                // Σ_B m_B W(r, h_A) = h_A^−D Σ_B m_B W(r/h_A, 1): no division per pair.
+                let mut kernel_sum = if floored {
+                    na.m * kernel.w(T::zero(), T::one())
+                } else {
+                    T::zero()
+                };
                 let mut g_mat = SMatrix::<T, D, D>::zeros();
                 let mut drho = T::zero();
                 let mut s = SVector::<T, D>::zeros();
@@ -1390,6 +1422,9 @@ where
                     }
                     let r = r2.sqrt();
                     let inv_r = T::one() / r;
+                    if floored {
+                        kernel_sum += b.m * kernel.w(r * na.inv_h, T::one());
+                    }
                     let g_a = x_ab * kernel.dw_dr_over_r_fast(r, inv_r, na.inv_h);
                     let g_b = if VARH {
                         x_ab * (-kernel.dw_dr_over_r_fast(r, inv_r, b.inv_h))
@@ -1438,7 +1473,18 @@ where
                     out.acc = press + fv;
                     out.de = na.pr * drho + heat;
                 }
-                out.drho = drho;
+                // At the floor the density stops falling; the energy keeps its pressure work.
+                let inv_hd = match D {
+                    1 => na.inv_h,
+                    2 => na.inv_h * na.inv_h,
+                    _ => na.inv_h * na.inv_h * na.inv_h,
+                };
+                out.rho_floor = floor * kernel_sum * inv_hd;
+                out.drho = if floored && na.rho <= out.rho_floor && drho < T::zero() {
+                    T::zero()
+                } else {
+                    drho
+                };
                 out.mu = mu_max;
             });
     }

@@ -16,6 +16,7 @@ impl<T: Real, const D: usize> Snapshot for Rate<T, D> {
         self.acc.save(out);
         self.de.save(out);
         self.mu.save(out);
+        self.rho_floor.save(out);
     }
     fn load(input: &mut &[u8]) -> Result<Self, SnapshotError> {
         Ok(Self {
@@ -23,6 +24,7 @@ impl<T: Real, const D: usize> Snapshot for Rate<T, D> {
             acc: Snapshot::load(input)?,
             de: T::load(input)?,
             mu: T::load(input)?,
+            rho_floor: T::load(input)?,
         })
     }
 }
