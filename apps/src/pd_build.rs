@@ -644,5 +644,10 @@ pub fn quasi_static_options(o: &sm::QuasiStatic) -> pd_core::QuasiStatic {
         },
         jvp_step: o.jvp_step,
         max_cutbacks: o.max_cutbacks as usize,
+        relaxation_fallback: o.relaxation_fallback.as_ref().map(|f| pd_core::Adr {
+            tolerance: f.tolerance,
+            max_iterations: f.max_iterations as usize,
+            load_steps: 1,
+        }),
     }
 }

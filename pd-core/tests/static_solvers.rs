@@ -342,3 +342,83 @@ fn a_failed_load_step_is_cut_back() {
     assert!(msg.contains("zero-energy-mode control"), "{msg}");
     assert!(!msg.contains("NaN"), "{msg}");
 }
+
+/// The relaxation fallback: the column of `a_failed_load_step_is_cut_back`, loaded along a
+/// cosine ramp in three increments (a quarter, a half and a quarter of the load) with Newton
+/// allowed three iterations and no cutback. The first increment converges, the second does not
+/// (measured), so it and the third are relaxed by adaptive dynamic relaxation, from the state
+/// the first one committed. Each step is one material step from the committed state in both
+/// solvers, so the answer must be the one Newton finds when it may iterate as long as it needs:
+/// the two agree to 1e-6 of the largest displacement (the relaxation stops at 1e-10 of the
+/// residual scale; the column's condition number, ~ (layers)², ~ 10³, turns that into ~1e-7).
+#[test]
+fn a_load_step_newton_cannot_take_is_relaxed() {
+    let model = LinearElastic::<f64>::new(98454200.0, 0.25).unwrap();
+    let m = p_wave_modulus(98_454_200.0, 0.25);
+    let p = 0.2 * m;
+    let column = || {
+        let ramp = TimeFunction::Ramp {
+            duration: 1.0,
+            cosine: true,
+        };
+        let mut o = Options::bare(3);
+        o.stabilization = Some(Stabilization { coefficient: 0.05 });
+        column_under::<f64, _>(model, ramp, p, o)
+    };
+    let newton = QuasiStatic {
+        increments: 3,
+        tolerance: 1e-10,
+        max_cutbacks: 0,
+        ..QuasiStatic::default()
+    };
+    let fallback = QuasiStatic {
+        max_newton: 3,
+        relaxation_fallback: Some(pd_core::Adr {
+            tolerance: 1e-10,
+            max_iterations: 200_000,
+            load_steps: 1,
+        }),
+        ..newton
+    };
+    let mut reference = column();
+    let rn = reference.solve_quasi_static(&newton, 1.0, |_| {}).unwrap();
+    let mut s = column();
+    let mut seen = Vec::new();
+    let r = s
+        .solve_quasi_static(&fallback, 1.0, |s| seen.push(s.time()))
+        .unwrap();
+    let scale = reference
+        .displacement()
+        .iter()
+        .fold(0.0f64, |m, u| m.max(u.norm()));
+    let diff = s
+        .displacement()
+        .iter()
+        .zip(reference.displacement())
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).norm()))
+        / scale;
+    println!(
+        "fallback: {} steps, {} relaxed from t = {:?} in {} pseudo-steps ({:.2} s); Newton alone: {} iterations ({:.2} s); difference {diff:.2e} of max |u|, error {:.2e}",
+        r.steps,
+        r.relaxed_steps,
+        r.relaxed_from,
+        r.relaxation_iterations,
+        r.wall_s,
+        rn.newton_iterations,
+        rn.wall_s,
+        column_error(&s, p, m)
+    );
+    assert_eq!(rn.relaxed_steps, 0);
+    assert_eq!(r.relaxed_from, Some(1.0 / 3.0), "{r:?}");
+    assert_eq!((r.steps, r.relaxed_steps, r.cutbacks), (3, 2, 0), "{r:?}");
+    assert!(r.relaxation_iterations > 0);
+    assert_eq!(
+        seen,
+        vec![1.0 / 3.0, 2.0 / 3.0, 1.0],
+        "every committed step is observed"
+    );
+    assert!(
+        diff < 1e-6,
+        "relaxed and Newton answers differ by {diff:.2e}"
+    );
+}

@@ -601,10 +601,11 @@ Units are SI. `bodies` (optional) restricts an effect to the named bodies.
 Solvers ([solver.*], exactly one):
 [solver.explicit]               velocity Verlet; unstable_dt = \"error\" | \"warn\"
 [solver.dynamic_relaxation]     adaptive dynamic relaxation (Sec. 4.2)
-    tolerance (-), max_iterations, load_steps, fictitious_density = \"stiffness_bound\" | \"physical\"
+    tolerance (-), max_iterations, load_steps, fictitious_density = \"stiffness_bound\" (the only one)
 [solver.quasi_static]           Newton–Krylov, matrix-free (faer)
     load_steps, newton_tolerance (-), max_newton_iterations, linear_solver = \"auto\" | \"cg\" | \"bicgstab\",
-    krylov_tolerance (-), max_krylov_iterations, jvp_step (-, default automatic), max_cutbacks (8)
+    krylov_tolerance (-), max_krylov_iterations, jvp_step (-, default automatic), max_cutbacks (8),
+    relaxation_fallback = { tolerance (-), max_iterations }: ADR for the steps Newton fails past a limit load
 
 Per body: detonation = \"constant_volume\" | { programmed_burn = { velocity, initiation, front_width_ratio } },
 pressure_control = { mean_pressure (Pa), time_function }. See docs/scene-format.md.

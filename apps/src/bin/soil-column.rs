@@ -17,8 +17,9 @@
 //!    (`load_pa,u_max_m,u_max_exact_m,amplitude_error,period_s,period_exact_s,period_error,
 //!    wall_s`), `DIR/dynamic_history.csv` and `DIR/dynamic.png`.
 //! 3. **Yield** (`scenes/soil-column-unconfined.toml`): free lateral faces, the top pushed down
-//!    under displacement control; the peak load carried against q_u × area with
-//!    q_u = 2 c cos φ / (1 − sin φ). Writes `DIR/yield.csv`, `DIR/yield_history.csv`,
+//!    under displacement control past the limit load (Newton–Krylov, then dynamic relaxation
+//!    where Newton fails on the plateau); the peak and the final load carried against
+//!    q_u × area with q_u = 2 c cos φ / (1 − sin φ). Writes `DIR/yield.csv`, `DIR/yield_history.csv`,
 //!    `DIR/yield.png` and VTK frames with the plastic strain (`DIR/yield/frames.pvd`).
 //!
 //! Every case runs through the driver of `pdsph run` (the same pipeline, series, frames and
@@ -561,25 +562,32 @@ fn yield_part(cli: &Cli) -> Result<(), Error> {
             "q_u_area_n",
             "rel_error",
             "end_time_s",
+            "end_load_n",
+            "end_rel_error",
             "completed",
             "wall_s",
         ],
         &prov,
     )?;
-    let reached = r.history.last().map_or(0.0, |h| h.0);
+    let (reached, end_load) = r.history.last().map_or((0.0, 0.0), |h| (h.0, h.2));
     table.row(&[
         peak,
         q_u * area,
         peak / (q_u * area) - 1.0,
         reached,
+        end_load,
+        end_load / (q_u * area) - 1.0,
         if failure.is_none() { 1.0 } else { 0.0 },
         r.wall_s,
     ])?;
     println!(
-        "  peak load {:.4e} N, q_u × area {:.4e} N, error {:+.2}% (target 5 %), {:.1} s",
+        "  peak load {:.4e} N, q_u × area {:.4e} N, error {:+.2}% (target 5 %); \
+         at the end (t = {reached} s) {:.4e} N ({:+.2}%); {:.1} s",
         peak,
         q_u * area,
         100.0 * (peak / (q_u * area) - 1.0),
+        end_load,
+        100.0 * (end_load / (q_u * area) - 1.0),
         r.wall_s
     );
     write_png(

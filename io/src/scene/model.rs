@@ -452,6 +452,17 @@ pub struct SphOptions {
     /// Variable smoothing length h ∝ (m/ρ)^(1/D). Default false.
     #[serde(default)]
     pub variable_smoothing_length: bool,
+    /// With continuity density: the density is kept at or above this fraction of the kernel
+    /// sum Σ m_B W_AB (sph-core's `GasConfig::density_floor`). Default 0.1; 0 turns it off.
+    #[serde(default = "default_density_floor")]
+    pub density_floor: f64,
+}
+
+/// The default of `sph.density_floor`.
+pub const DEFAULT_DENSITY_FLOOR: f64 = 0.1;
+
+fn default_density_floor() -> f64 {
+    DEFAULT_DENSITY_FLOOR
 }
 
 impl Default for SphOptions {
@@ -460,6 +471,7 @@ impl Default for SphOptions {
             density: DensityUpdate::default(),
             kernel_correction: true,
             variable_smoothing_length: false,
+            density_floor: DEFAULT_DENSITY_FLOOR,
         }
     }
 }
@@ -1063,6 +1075,22 @@ pub struct QuasiStatic {
     /// How many times a failed load step may be halved (load-step cutback). Default 8.
     #[serde(default = "default_max_cutbacks")]
     pub max_cutbacks: u64,
+    /// Dynamic relaxation for the load steps Newton cannot take (past a limit load), from the
+    /// first one that still fails after `max_cutbacks` halvings to the end. Default: none (the
+    /// solve stops there with an error).
+    #[serde(default)]
+    pub relaxation_fallback: Option<RelaxationFallback>,
+}
+
+/// `[solver.quasi_static.relaxation_fallback]`: adaptive dynamic relaxation for the load
+/// steps past the point where Newton fails.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RelaxationFallback {
+    /// Converged when ‖residual force‖ / the load scale is below this (-).
+    pub tolerance: f64,
+    /// Pseudo-step limit per load step.
+    pub max_iterations: u64,
 }
 
 fn default_max_cutbacks() -> u64 {

@@ -445,6 +445,16 @@ pub fn validate(scene: &SceneFile, source: &SceneSource) -> Findings {
                     format!("h = {h} Δ gives very few neighbours (docs/kernels.md: h ≥ 1.1 Δ)"),
                 );
             }
+            let f = b.sph.density_floor;
+            if v.non_negative(&format!("{p}.sph.density_floor"), f, "density floor", "-")
+                && f >= 1.0
+            {
+                v.f.expected(
+                    format!("{p}.sph.density_floor"),
+                    format!("density floor = {f} would keep continuity density above the summation density"),
+                    "0 ≤ density_floor < 1",
+                );
+            }
         } else {
             if b.smoothing_length_ratio.is_some() {
                 v.f.expected(
@@ -456,6 +466,7 @@ pub fn validate(scene: &SceneFile, source: &SceneSource) -> Findings {
             if b.sph.density != DensityUpdate::Continuity
                 || !b.sph.kernel_correction
                 || b.sph.variable_smoothing_length
+                || b.sph.density_floor != DEFAULT_DENSITY_FLOOR
             {
                 v.f.expected(
                     format!("{p}.sph"),
@@ -1260,6 +1271,16 @@ fn solver_and_time(v: &mut V<'_>, scene: &SceneFile) {
                     "load_steps ≥ 1",
                 );
             }
+            if dr.fictitious_density == FictitiousDensity::Physical {
+                // Accepted and silently ignored before: the relaxation takes unit pseudo-steps,
+                // which the physical mass would make unstable by orders of magnitude.
+                v.f.expected(
+                    format!("{p}.fictitious_density"),
+                    "\"physical\" (dynamic relaxation with unit pseudo-steps needs the \
+                     stiffness-bound mass; the physical one is not supported)",
+                    "\"stiffness_bound\"",
+                );
+            }
         }
         Solver::QuasiStatic(q) => {
             let p = "solver.quasi_static";
@@ -1284,6 +1305,17 @@ fn solver_and_time(v: &mut V<'_>, scene: &SceneFile) {
             );
             if let Some(h) = q.jvp_step {
                 v.positive(&format!("{p}.jvp_step"), h, "JVP step", "-");
+            }
+            if let Some(f) = &q.relaxation_fallback {
+                let p = format!("{p}.relaxation_fallback");
+                v.positive(&format!("{p}.tolerance"), f.tolerance, "tolerance", "-");
+                if f.max_iterations == 0 {
+                    v.f.expected(
+                        format!("{p}.max_iterations"),
+                        "zero iterations",
+                        "max_iterations ≥ 1",
+                    );
+                }
             }
             if q.max_newton_iterations == 0 {
                 v.f.expected(

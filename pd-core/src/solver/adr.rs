@@ -120,7 +120,7 @@ where
 
     /// One relaxation at the current loads, from the committed state to displacements `u`
     /// (prescribed components already in place); commits the relaxed state.
-    fn relax(
+    pub(super) fn relax(
         &mut self,
         opts: &Adr,
         mut u: Vec<SVector<T, D>>,

@@ -47,6 +47,14 @@ pub struct QuasiStatic {
     /// Past a limit load a softening or perfectly plastic body needs smaller steps than the
     /// elastic part of its path; 0 turns cutback off.
     pub max_cutbacks: usize,
+    /// What a load step that still fails after `max_cutbacks` halvings does: `None` ends the
+    /// solve with [`PdError::LoadStep`]; `Some` relaxes it, and every load step after it, by
+    /// adaptive dynamic relaxation (its `load_steps` is not used: the steps are the solve's).
+    /// Past the limit load of a perfectly plastic or softening body the tangent is singular
+    /// and stays so on the plateau, so Newton is not tried again; dynamic relaxation needs no
+    /// tangent and follows the collapse (at the cost of thousands of force evaluations per
+    /// step instead of tens).
+    pub relaxation_fallback: Option<super::Adr>,
 }
 
 /// The Krylov method of the Newton systems.
@@ -72,6 +80,7 @@ impl Default for QuasiStatic {
             krylov: Krylov::Auto,
             jvp_step: None,
             max_cutbacks: 8,
+            relaxation_fallback: None,
         }
     }
 }
@@ -101,6 +110,13 @@ pub struct QuasiStaticReport {
     /// Symmetric-tangent solves where CG met an indefinite operator (past a limit load) and
     /// BiCGSTAB solved instead.
     pub indefinite_fallbacks: usize,
+    /// Load steps relaxed by dynamic relaxation (`relaxation_fallback`) after Newton failed.
+    pub relaxed_steps: usize,
+    /// The time at which the solve went over to dynamic relaxation (the start of the first
+    /// relaxed step), if it did.
+    pub relaxed_from: Option<f64>,
+    /// Pseudo-steps (force evaluations) of the relaxed steps.
+    pub relaxation_iterations: usize,
     /// Final ‖R‖ / load scale.
     pub residual: f64,
     /// Some increment stopped at the round-off floor above `tolerance`.
@@ -326,6 +342,9 @@ where
             residual_evaluations: 0,
             linear_unconverged: 0,
             indefinite_fallbacks: 0,
+            relaxed_steps: 0,
+            relaxed_from: None,
+            relaxation_iterations: 0,
             residual: f64::INFINITY,
             round_off_limited: false,
             wall_s: 0.0,
@@ -345,6 +364,25 @@ where
             while let Some(&(target, depth)) = pending.last() {
                 let t_start = self.time;
                 let mut u = self.begin_step(target);
+                if let (Some(adr), Some(_)) = (&opts.relaxation_fallback, report.relaxed_from) {
+                    let r = self
+                        .relax(adr, u, report.relaxation_iterations, &mut |_| {})
+                        .map_err(|e| PdError::LoadStep {
+                            time: target,
+                            step: target - t_start,
+                            cutbacks: depth,
+                            cause: Box::new(e),
+                        })?;
+                    report.relaxed_steps += 1;
+                    report.relaxation_iterations += r.iterations;
+                    report.residual = r.residual;
+                    report.round_off_limited |= r.round_off_limited;
+                    report.steps += 1;
+                    report.smallest_step = report.smallest_step.min(target - t_start);
+                    pending.pop();
+                    observe(self);
+                    continue;
+                }
                 match self.newton(opts, &mut u, &mut work, &mut report) {
                     Ok(()) => {
                         self.commit_displacement(&u)?;
@@ -365,6 +403,14 @@ where
                                 | PdError::LinearSolver { .. }
                                 | PdError::Material { .. }
                         );
+                        if recoverable
+                            && depth >= opts.max_cutbacks
+                            && opts.relaxation_fallback.is_some()
+                        {
+                            // Retried, with the rest of the solve, by dynamic relaxation.
+                            report.relaxed_from = Some(t_start);
+                            continue;
+                        }
                         if !recoverable || depth >= opts.max_cutbacks {
                             return Err(if recoverable && opts.max_cutbacks > 0 {
                                 PdError::LoadStep {
