@@ -611,6 +611,13 @@ fn ejecta_height_fragments_and_pair_distance_read_the_solid() {
         "{skin} against {expected_skin}"
     );
     assert_eq!(sim.quantity(&Quantity::FragmentCount).unwrap(), vec![1.0]);
+    // One fragment of every particle: a single count in its size bin, and it is the largest.
+    let n = x.len() as u64;
+    let sizes = sim.quantity(&Quantity::FragmentSizes).unwrap();
+    let mut expected = vec![0.0; sizes.len()];
+    expected[n.ilog2() as usize] = 1.0;
+    *expected.last_mut().unwrap() = n as f64;
+    assert_eq!(sizes, expected);
 }
 
 /// Runs a verification binary on `scene` into `dir` with the cases listed, on 2 threads, and
@@ -661,6 +668,27 @@ fn the_soil_blast_binary_runs_its_scene_past_the_near_field_crush() {
     assert!(
         fragments > 1.0,
         "no particle eroded: {fragments} fragment(s)"
+    );
+    // The size distribution accounts for every fragment, and the largest is in it.
+    let sizes = pdsph_io::csv::read_table(dir.join("coarse/fragments.csv")).unwrap();
+    let bins: Vec<Vec<f64>> = pdsph_io::scene::model::Quantity::FragmentSizes
+        .columns(3)
+        .iter()
+        .map(|c| {
+            sizes
+                .column(c.trim_start_matches("fragment_sizes."))
+                .unwrap()
+        })
+        .collect();
+    let (counts, largest) = bins.split_at(bins.len() - 1);
+    let at_end: f64 = counts.iter().map(|c| *c.last().unwrap()).sum();
+    assert_eq!(at_end, fragments, "the bins hold every fragment");
+    let largest = *largest[0].last().unwrap();
+    assert_eq!(largest, blast.column("largest_fragment").unwrap()[0]);
+    let bin = pdsph_io::scene::model::fragment_size_bin(largest as u64);
+    assert!(
+        *counts[bin].last().unwrap() >= 1.0,
+        "the largest fragment's bin"
     );
 }
 

@@ -421,4 +421,35 @@ fn a_load_step_newton_cannot_take_is_relaxed() {
         diff < 1e-6,
         "relaxed and Newton answers differ by {diff:.2e}"
     );
+
+    // With cutbacks: Newton allowed two iterations fails even a quarter of the load
+    // (measured), so the steps are halved `max_cutbacks` times before the relaxation takes
+    // over, and the halves still pending then are relaxed too. Every step is observed, Newton's
+    // before the handover and the relaxation's after it, and the answer is the exact stretch
+    // within the integration bound of steps of at most half the load (8.3e-4, as above).
+    for max_cutbacks in [1, 2] {
+        let mut s = column();
+        let opts = QuasiStatic {
+            max_newton: 2,
+            max_cutbacks,
+            ..fallback
+        };
+        let mut seen = Vec::new();
+        let r = s
+            .solve_quasi_static(&opts, 1.0, |s| seen.push(s.time()))
+            .unwrap();
+        let err = column_error(&s, p, m);
+        println!(
+            "cutbacks {max_cutbacks}: {} steps, {} cutbacks, {} relaxed from t = {:?}, error {err:.2e}",
+            r.steps, r.cutbacks, r.relaxed_steps, r.relaxed_from
+        );
+        let from = r.relaxed_from.expect("the relaxation took over");
+        assert!(r.cutbacks >= max_cutbacks, "{r:?}");
+        assert_eq!(seen.len(), r.steps);
+        assert!(seen.windows(2).all(|w| w[0] < w[1]), "{seen:?}");
+        assert_eq!(*seen.last().unwrap(), 1.0);
+        let by_newton = seen.iter().filter(|&&t| t <= from).count();
+        assert_eq!(by_newton + r.relaxed_steps, r.steps, "{seen:?} {r:?}");
+        assert!(err < 8.3e-4, "error {err} against the exact stretch");
+    }
 }

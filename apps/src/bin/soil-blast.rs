@@ -10,11 +10,14 @@
 //! - `DIR/<case>/dome.csv` (`time_s,dome_height_m,max_speed_mps`): the rise of the soil bubble
 //!   on the axis (the scene's `ejecta_height`: eroded particles are not part of it) and the
 //!   largest particle speed, solid or gas;
+//! - `DIR/<case>/fragments.csv` (`time_s,n1,n2_3,n4_7,…,largest`), when the scene's series has
+//!   `fragment_sizes`: how many fragments (sets of particles joined by intact bonds) hold 1,
+//!   2–3, 4–7, … particles over time, and the largest fragment's particle count;
 //! - `DIR/blast.csv`, one row per case: the spacing, the particle counts, the end time, the
 //!   final dome height, the energy budget's largest relative departure from the chemical energy
 //!   released (kinetic + internal + strain + dissipated against the gas's initial internal
 //!   energy), the fragments at the end (with erosion on, mostly single eroded particles), the
-//!   wall time and the particle-steps per second.
+//!   largest fragment's particle count, the wall time and the particle-steps per second.
 //!
 //! Acceptance (issue 8): the energy budget closes within 2 % in every case run; the final dome
 //! height changes by less than 10 % between the two finest cases run (one case run: the
@@ -28,6 +31,7 @@ use pdsph_apps::driver::cases::{
 };
 use pdsph_io::csv::SeriesWriter;
 use pdsph_io::scene::Case;
+use pdsph_io::scene::model::Quantity;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -61,6 +65,7 @@ struct Verdict {
     dome: f64,
     energy_error: f64,
     fragments: f64,
+    largest_fragment: f64,
     steps: u64,
     wall_s: f64,
 }
@@ -89,6 +94,7 @@ fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
     for ((t, h), v) in time.iter().zip(&dome).zip(&speed) {
         w.row(&[*t, *h, *v]).map_err(out)?;
     }
+    let largest_fragment = fragment_history(r)?;
     let energy_error = chemical_energy_error(&r.dir)?;
     let info = &r.summary.info;
     Ok(Verdict {
@@ -99,9 +105,46 @@ fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
         dome: *dome.last().unwrap_or(&f64::NAN),
         energy_error,
         fragments: fragments.last().copied().unwrap_or(f64::NAN),
+        largest_fragment,
         steps: r.summary.steps,
         wall_s: r.summary.wall_s,
     })
+}
+
+/// Writes `fragments.csv` from the series' `fragment_sizes` columns, if it has them, and
+/// returns the largest fragment at the end (NaN without them).
+fn fragment_history(r: &CaseRun<'_>) -> Result<f64, RunError> {
+    let out = |e: pdsph_io::csv::CsvError| RunError::Output(e.to_string());
+    let table = pdsph_io::csv::read_table(r.dir.join("series.csv")).map_err(out)?;
+    let names = Quantity::FragmentSizes.columns(3);
+    let Some(columns) = std::iter::once("time")
+        .chain(names.iter().map(String::as_str))
+        .map(|name| table.column(name))
+        .collect::<Option<Vec<_>>>()
+    else {
+        return Ok(f64::NAN);
+    };
+    let mut header = vec!["time_s"];
+    header.extend(
+        names
+            .iter()
+            .map(|c| c.trim_start_matches("fragment_sizes.")),
+    );
+    let mut w = SeriesWriter::create(
+        r.dir.join("fragments.csv"),
+        &header,
+        &r.provenance("soil-blast"),
+    )
+    .map_err(out)?;
+    for i in 0..columns[0].len() {
+        let row: Vec<f64> = columns.iter().map(|c| c[i]).collect();
+        w.row(&row).map_err(out)?;
+    }
+    Ok(columns
+        .last()
+        .and_then(|c| c.last())
+        .copied()
+        .unwrap_or(f64::NAN))
 }
 
 fn write_summary(runs: &SceneRuns<Verdict>, cli: &Cli) -> Result<(), String> {
@@ -116,6 +159,7 @@ fn write_summary(runs: &SceneRuns<Verdict>, cli: &Cli) -> Result<(), String> {
             "dome_height_m",
             "energy_rel_error",
             "fragments",
+            "largest_fragment",
             "steps",
             "wall_s",
             "particle_steps_per_s",
@@ -133,6 +177,7 @@ fn write_summary(runs: &SceneRuns<Verdict>, cli: &Cli) -> Result<(), String> {
             v.dome,
             v.energy_error,
             v.fragments,
+            v.largest_fragment,
             v.steps as f64,
             v.wall_s,
             n * v.steps as f64 / v.wall_s,
@@ -158,7 +203,7 @@ fn main() -> ExitCode {
     for (label, v) in &runs.results {
         println!(
             "{label:<8} Δ = {:<8} {} PD + {} SPH particles: dome {:.4e} m at {:.3e} s, energy \
-             budget within {:.3} %, {} fragments, {} steps in {:.1} s",
+             budget within {:.3} %, {} fragments (largest {} particles), {} steps in {:.1} s",
             v.spacing,
             v.pd_particles,
             v.gas_particles,
@@ -166,6 +211,7 @@ fn main() -> ExitCode {
             v.end_time,
             100.0 * v.energy_error,
             v.fragments,
+            v.largest_fragment,
             v.steps,
             v.wall_s
         );

@@ -490,6 +490,7 @@ where
             | Quantity::ReactionForce(_)
             | Quantity::MeanDisplacement(_)
             | Quantity::FragmentCount
+            | Quantity::FragmentSizes
             | Quantity::EjectaHeight(_)
             | Quantity::MinPairDistance => self.pd.quantity(q)?,
         })

@@ -597,6 +597,7 @@ where
             | Quantity::SolidMeanStress
             | Quantity::MaxDamage
             | Quantity::FragmentCount
+            | Quantity::FragmentSizes
             | Quantity::ReactionForce(_)
             | Quantity::MeanDisplacement(_)
             | Quantity::EjectaHeight(_) => {

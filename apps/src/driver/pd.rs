@@ -420,6 +420,9 @@ where
                 )));
             }
             Quantity::FragmentCount => vec![s.bonds().fragments().count() as f64],
+            Quantity::FragmentSizes => {
+                sm::fragment_size_row(s.bonds().fragments().sizes.iter().map(|&n| n as u64))
+            }
             Quantity::EjectaHeight(h) => vec![self.ejecta_height(h)?],
             Quantity::MinPairDistance if s.contact().is_some() => {
                 vec![s.min_contact_distance()]
@@ -562,7 +565,15 @@ where
                 if let Some(f) = failure {
                     return Err(f);
                 }
-                r?;
+                let r = r?;
+                if let Some(t) = r.relaxed_from {
+                    eprintln!(
+                        "pdsph: Newton failed at t = {t} s after {} cutbacks (past a limit \
+                         load?); {} load steps relaxed by dynamic relaxation from there \
+                         ({} pseudo-steps)",
+                        r.cutbacks, r.relaxed_steps, r.relaxation_iterations
+                    );
+                }
                 self.static_steps = increment;
             }
             sm::Solver::Explicit(_) => {

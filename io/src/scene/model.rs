@@ -1346,6 +1346,11 @@ pub enum Quantity {
     MaxDamage,
     /// Number of fragments (connected components of intact bonds).
     FragmentCount,
+    /// The fragment size distribution: how many fragments hold 1, 2–3, 4–7, … particles
+    /// (bins of doubling width, [`FRAGMENT_SIZE_BINS`] of them, the last open), and the size of
+    /// the largest, in particles; columns `fragment_sizes.n1`, `fragment_sizes.n2_3`, …,
+    /// `fragment_sizes.largest`.
+    FragmentSizes,
     /// Smallest distance between particles of different bodies or unbonded particles (m).
     MinPairDistance,
     /// The time step in use (s).
@@ -1399,6 +1404,7 @@ impl Quantity {
             Quantity::SolidMeanStress => "solid_mean_stress",
             Quantity::MaxDamage => "max_damage",
             Quantity::FragmentCount => "fragment_count",
+            Quantity::FragmentSizes => "fragment_sizes",
             Quantity::MinPairDistance => "min_pair_distance",
             Quantity::TimeStep => "time_step",
             Quantity::EjectaHeight(_) => "ejecta_height",
@@ -1419,9 +1425,44 @@ impl Quantity {
             Quantity::MeanDisplacement(md) => axes
                 .map(|k| format!("mean_displacement.{}_{k}", md.set))
                 .collect(),
+            Quantity::FragmentSizes => (0..FRAGMENT_SIZE_BINS)
+                .map(|k| {
+                    let lo = 1u64 << k;
+                    if k == 0 {
+                        "fragment_sizes.n1".to_string()
+                    } else if k + 1 == FRAGMENT_SIZE_BINS {
+                        format!("fragment_sizes.n{lo}_up")
+                    } else {
+                        format!("fragment_sizes.n{lo}_{}", 2 * lo - 1)
+                    }
+                })
+                .chain(std::iter::once("fragment_sizes.largest".to_string()))
+                .collect(),
             q => vec![q.name().into()],
         }
     }
+}
+
+/// Bins of the `fragment_sizes` series quantity: bin k holds the fragments of 2^k to
+/// 2^(k+1) − 1 particles, the last every fragment of 2^20 (about the paper's million) or more.
+pub const FRAGMENT_SIZE_BINS: usize = 21;
+
+/// The `fragment_sizes` bin of a fragment of `particles` particles (≥ 1).
+pub fn fragment_size_bin(particles: u64) -> usize {
+    (particles.max(1).ilog2() as usize).min(FRAGMENT_SIZE_BINS - 1)
+}
+
+/// The `fragment_sizes` row of fragments of the given sizes (particles each): the count in
+/// each bin, then the largest size.
+pub fn fragment_size_row(sizes: impl IntoIterator<Item = u64>) -> Vec<f64> {
+    let mut row = vec![0.0; FRAGMENT_SIZE_BINS + 1];
+    let mut largest = 0u64;
+    for s in sizes {
+        row[fragment_size_bin(s)] += 1.0;
+        largest = largest.max(s);
+    }
+    row[FRAGMENT_SIZE_BINS] = largest as f64;
+    row
 }
 
 /// Ejecta (soil bubble) height.
@@ -1581,4 +1622,46 @@ pub struct SweepAxis {
     /// Case labels, one per value. Default: the values written out.
     #[serde(default)]
     pub labels: Option<Vec<String>>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fragment_sizes_fall_in_bins_of_doubling_width() {
+        let bins: Vec<usize> = [
+            1,
+            2,
+            3,
+            4,
+            7,
+            8,
+            1023,
+            1024,
+            (1 << 20) - 1,
+            1 << 20,
+            5_000_000,
+        ]
+        .into_iter()
+        .map(fragment_size_bin)
+        .collect();
+        assert_eq!(bins, vec![0, 1, 1, 2, 2, 3, 9, 10, 19, 20, 20]);
+        let row = fragment_size_row([1, 1, 3, 40, 2]);
+        assert_eq!(row.len(), FRAGMENT_SIZE_BINS + 1);
+        assert_eq!(&row[..6], &[2.0, 2.0, 0.0, 0.0, 0.0, 1.0]);
+        assert_eq!(row[FRAGMENT_SIZE_BINS], 40.0);
+        let cols = Quantity::FragmentSizes.columns(3);
+        assert_eq!(cols.len(), row.len());
+        assert_eq!(
+            [&cols[0], &cols[1], &cols[2], &cols[20], &cols[21]],
+            [
+                "fragment_sizes.n1",
+                "fragment_sizes.n2_3",
+                "fragment_sizes.n4_7",
+                "fragment_sizes.n1048576_up",
+                "fragment_sizes.largest"
+            ]
+        );
+    }
 }

@@ -1537,7 +1537,7 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
                         "a quantity this scene computes",
                     );
                 }
-                Quantity::MaxDamage | Quantity::FragmentCount
+                Quantity::MaxDamage | Quantity::FragmentCount | Quantity::FragmentSizes
                     if scene.effects.bond_damage.is_none() =>
                 {
                     v.f.expected(

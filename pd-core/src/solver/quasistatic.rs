@@ -365,14 +365,20 @@ where
                 let t_start = self.time;
                 let mut u = self.begin_step(target);
                 if let (Some(adr), Some(_)) = (&opts.relaxation_fallback, report.relaxed_from) {
-                    let r = self
-                        .relax(adr, u, report.relaxation_iterations, &mut |_| {})
-                        .map_err(|e| PdError::LoadStep {
-                            time: target,
-                            step: target - t_start,
-                            cutbacks: depth,
-                            cause: Box::new(e),
-                        })?;
+                    let r = match self.relax(adr, u, report.relaxation_iterations, &mut |_| {}) {
+                        Ok(r) => r,
+                        Err(e) => {
+                            // Nothing was committed: back to the start of the step.
+                            self.time = t_start;
+                            self.update_body_force();
+                            return Err(PdError::LoadStep {
+                                time: target,
+                                step: target - t_start,
+                                cutbacks: depth,
+                                cause: Box::new(e),
+                            });
+                        }
+                    };
                     report.relaxed_steps += 1;
                     report.relaxation_iterations += r.iterations;
                     report.residual = r.residual;

@@ -321,6 +321,12 @@ impl GasConfig {
             "a fraction of the first step in [0, 1)",
         )?;
         param(
+            "density_floor",
+            self.density_floor,
+            (0.0..1.0).contains(&self.density_floor),
+            "a fraction of the kernel sum in [0, 1)",
+        )?;
+        param(
             "rcond_min",
             self.rcond_min,
             self.rcond_min >= 0.0 && self.rcond_min <= 1.0 / D as f64,

@@ -45,7 +45,8 @@ where
     Dim<D>: DimOps<D>,
 {
     fn section(&self) -> String {
-        format!("sph-gas {} {D}D", T::NAME)
+        // v2: the rates carry the density floor.
+        format!("sph-gas v2 {} {D}D", T::NAME)
     }
 
     /// Appends the evolving state to `out` (see the module documentation).
