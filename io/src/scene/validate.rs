@@ -1251,19 +1251,25 @@ fn effects(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: 
     }
 }
 
+/// The stopping limits of a dynamic relaxation, as a solver or as the quasi-static fallback:
+/// a positive residual tolerance and at least one iteration.
+fn relaxation_limits(v: &mut V<'_>, p: &str, tolerance: f64, max_iterations: u64) {
+    v.positive(&format!("{p}.tolerance"), tolerance, "tolerance", "-");
+    if max_iterations == 0 {
+        v.f.expected(
+            format!("{p}.max_iterations"),
+            "zero iterations",
+            "max_iterations ≥ 1",
+        );
+    }
+}
+
 fn solver_and_time(v: &mut V<'_>, scene: &SceneFile) {
     match &scene.solver {
         Solver::Explicit(_) => {}
         Solver::DynamicRelaxation(dr) => {
             let p = "solver.dynamic_relaxation";
-            v.positive(&format!("{p}.tolerance"), dr.tolerance, "tolerance", "-");
-            if dr.max_iterations == 0 {
-                v.f.expected(
-                    format!("{p}.max_iterations"),
-                    "zero iterations",
-                    "max_iterations ≥ 1",
-                );
-            }
+            relaxation_limits(v, p, dr.tolerance, dr.max_iterations);
             if dr.load_steps == 0 {
                 v.f.expected(
                     format!("{p}.load_steps"),
@@ -1307,15 +1313,12 @@ fn solver_and_time(v: &mut V<'_>, scene: &SceneFile) {
                 v.positive(&format!("{p}.jvp_step"), h, "JVP step", "-");
             }
             if let Some(f) = &q.relaxation_fallback {
-                let p = format!("{p}.relaxation_fallback");
-                v.positive(&format!("{p}.tolerance"), f.tolerance, "tolerance", "-");
-                if f.max_iterations == 0 {
-                    v.f.expected(
-                        format!("{p}.max_iterations"),
-                        "zero iterations",
-                        "max_iterations ≥ 1",
-                    );
-                }
+                relaxation_limits(
+                    v,
+                    &format!("{p}.relaxation_fallback"),
+                    f.tolerance,
+                    f.max_iterations,
+                );
             }
             if q.max_newton_iterations == 0 {
                 v.f.expected(
