@@ -409,6 +409,11 @@ fn a_load_step_newton_cannot_take_is_relaxed() {
         column_error(&s, p, m)
     );
     assert_eq!(rn.relaxed_steps, 0);
+    assert_eq!(
+        (rn.method, r.method),
+        ("cg", "cg+adr"),
+        "the report names the handover"
+    );
     assert_eq!(r.relaxed_from, Some(1.0 / 3.0), "{r:?}");
     assert_eq!((r.steps, r.relaxed_steps, r.cutbacks), (3, 2, 0), "{r:?}");
     assert!(r.relaxation_iterations > 0);

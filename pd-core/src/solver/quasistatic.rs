@@ -88,7 +88,8 @@ impl Default for QuasiStatic {
 /// What a quasi-static solve did and what it cost.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QuasiStaticReport {
-    /// "cg" (symmetric tangent) or "bicgstab".
+    /// "cg" (symmetric tangent) or "bicgstab"; "cg+adr" or "bicgstab+adr" when the
+    /// relaxation fallback took over the later load steps.
     pub method: &'static str,
     /// Load increments asked for.
     pub increments: usize,
@@ -415,6 +416,7 @@ where
                         {
                             // Retried, with the rest of the solve, by dynamic relaxation.
                             report.relaxed_from = Some(t_start);
+                            report.method = if symmetric { "cg+adr" } else { "bicgstab+adr" };
                             continue;
                         }
                         if !recoverable || depth >= opts.max_cutbacks {
