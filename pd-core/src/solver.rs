@@ -606,11 +606,23 @@ where
 
     // --- time step ---------------------------------------------------------------------------
 
-    /// A conservative stable time step: 2/√λ with λ a Gershgorin-type upper bound of the largest
-    /// eigenvalue of ρ₀⁻¹ times the linearised elastic stiffness (bonds in the reference
-    /// configuration, the elastic constants of the material, plus the stabilisation
-    /// stiffness), times a safety factor of 0.9. See [`crate::stiffness_bound`].
+    /// A conservative stable time step: 0.9 (a safety factor) × the bound
+    /// [`PdSolver::conservative_critical_step`].
     pub fn stable_time_step(&self) -> T {
+        let critical = self.conservative_critical_step();
+        if critical == f64::INFINITY {
+            T::MAX
+        } else {
+            T::c(0.9 * critical)
+        }
+    }
+
+    /// A lower bound of the critical time step 2/ω_max: 2/√λ with λ a Gershgorin-type upper
+    /// bound of the largest eigenvalue of ρ₀⁻¹ times the linearised elastic stiffness (bonds
+    /// in the reference configuration, the elastic constants of the material, plus the
+    /// stabilisation stiffness); infinite for a body without stiffness. See
+    /// [`crate::stiffness_bound`].
+    pub fn conservative_critical_step(&self) -> f64 {
         let bound = crate::stiffness_bound(
             &self.body,
             &self.bonds,
@@ -624,9 +636,9 @@ where
             .map(|(&k, &r)| (k / r).to_f64())
             .fold(0.0_f64, f64::max);
         if lam > 0.0 {
-            T::c(0.9 * 2.0 / lam.sqrt())
+            2.0 / lam.sqrt()
         } else {
-            T::MAX
+            f64::INFINITY
         }
     }
 

@@ -599,7 +599,8 @@ Units are SI. `bodies` (optional) restricts an effect to the named bodies.
     coefficient (1/s), bodies
 
 Solvers ([solver.*], exactly one):
-[solver.explicit]               velocity Verlet; unstable_dt = \"error\" | \"warn\"
+[solver.explicit]               velocity Verlet; unstable_dt = \"error\" | \"warn\",
+    stable_step = \"eigenvalue\" | \"conservative\" (what time.cfl scales for a solid)
 [solver.dynamic_relaxation]     adaptive dynamic relaxation (Sec. 4.2)
     tolerance (-), max_iterations, load_steps, fictitious_density = \"stiffness_bound\" (the only one)
 [solver.quasi_static]           Newton–Krylov, matrix-free (faer)

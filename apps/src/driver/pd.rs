@@ -97,8 +97,9 @@ where
 }
 
 /// The solid's stable-step vote: the scene's fixed Δt checked against the body's stable step as
-/// `unstable_dt` says, or the CFL fraction (default 0.9) of 2/ω_max from the Krylov–Schur
-/// estimate. Costly (an eigenvalue estimate): callers find it once.
+/// `unstable_dt` says, or the CFL fraction (default 0.9) of the critical step: 2/ω_max from the
+/// Krylov–Schur estimate, or the conservative stiffness bound when `stable_step =
+/// "conservative"`. Costly (an eigenvalue estimate): callers find it once.
 pub(super) fn solid_vote<T: Real, const D: usize, M: ConstitutiveModel<T, D>>(
     solver: &PdSolver<T, D, M>,
     scene: &sm::SceneFile,
@@ -119,7 +120,17 @@ where
             }
             dt
         }
-        (None, cfl) => cfl.unwrap_or(0.9) * solver.largest_eigenvalue(1e-6)?.critical_time_step,
+        (None, cfl) => {
+            let estimate = match &scene.solver {
+                sm::Solver::Explicit(e) => e.stable_step.unwrap_or_default(),
+                _ => sm::StableStep::Eigenvalue,
+            };
+            let critical = match estimate {
+                sm::StableStep::Eigenvalue => solver.largest_eigenvalue(1e-6)?.critical_time_step,
+                sm::StableStep::Conservative => solver.conservative_critical_step(),
+            };
+            cfl.unwrap_or(0.9) * critical
+        }
     })
 }
 

@@ -1006,6 +1006,23 @@ pub struct ExplicitSolver {
     /// What to do when `time.dt` exceeds the stable estimate. Default `error`.
     #[serde(default)]
     pub unstable_dt: UnstableDt,
+    /// The solid's stable step that `time.cfl` scales. Default `eigenvalue`; only with
+    /// `time.cfl`.
+    #[serde(default)]
+    pub stable_step: Option<StableStep>,
+}
+
+/// Which estimate of a solid's largest stable time step `time.cfl` scales.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum StableStep {
+    /// 2/ω_max with ω_max² the largest eigenvalue of M⁻¹K from the Krylov–Schur eigensolver
+    /// (issue 5): the sharp limit, at the cost of an eigenvalue solve at the start.
+    #[default]
+    Eigenvalue,
+    /// The conservative bound from each particle's stiffness bound (Gershgorin-like, as ADR's
+    /// fictitious density uses): no solve, a smaller step.
+    Conservative,
 }
 
 /// Reaction to a time step above the stable estimate.

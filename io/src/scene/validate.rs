@@ -1349,6 +1349,15 @@ fn solver_and_time(v: &mut V<'_>, scene: &SceneFile) {
         }
     }
     let t = &scene.time;
+    if let (Some(_), Solver::Explicit(e)) = (t.dt, &scene.solver)
+        && let Some(k) = e.stable_step
+    {
+        v.f.expected(
+            "solver.explicit.stable_step",
+            format!("{k:?} with a fixed time.dt (it chooses what time.cfl scales)"),
+            "no stable_step, or time.cfl instead of time.dt",
+        );
+    }
     match (t.dt, t.cfl) {
         (Some(dt), None) => {
             if !(dt > 0.0) || !dt.is_finite() {
