@@ -12,6 +12,8 @@
 //!   burn, with probe pressure histories against the CJ pressure.
 //! - [`material_point`]: a Drucker–Prager material point along a strain path against fine
 //!   f64 steps (the return mapping's integration error).
+//! - [`shell`]: what the pressurised shell of Sec. 5.2 reads from a finished driver case,
+//!   against Lamé.
 //! - [`soil_column`]: what the soil column of Sec. 5.1 reads from a finished driver case.
 //! - [`sweep`]: `pdsph sweep`, a verification case over a grid of choices: error, wall time and
 //!   peak memory per run, the Pareto front, the accuracy–cost report.
@@ -25,6 +27,7 @@ pub mod driver;
 pub mod gas_ball;
 pub mod material_point;
 pub mod pd_build;
+pub mod shell;
 pub mod shock_tube;
 pub mod soil_column;
 pub mod sweep;

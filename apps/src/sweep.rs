@@ -140,6 +140,9 @@ pub enum Verification {
     /// A buried charge's soil bubble (the scene's `ejecta_height`) at 0.5 ms against the
     /// sweep's `reference` (the finest resolution one could afford): a convergence study.
     BuriedCharge,
+    /// The pressurised shell of Sec. 5.2 ([`crate::shell`]): the wall's volume-averaged mean
+    /// stress (or the mid-wall hoop stress) against Lamé.
+    Shell,
 }
 
 impl Verification {
@@ -152,6 +155,7 @@ impl Verification {
             Verification::GasBall => "gas-ball",
             Verification::MaterialPoint => "material-point",
             Verification::BuriedCharge => "buried-charge",
+            Verification::Shell => "shell",
         }
     }
 
@@ -164,6 +168,7 @@ impl Verification {
             Verification::GasBall => &["energy"],
             Verification::MaterialPoint => &["path_stress"],
             Verification::BuriedCharge => &["bubble"],
+            Verification::Shell => &["mean_stress", "hoop"],
         }
     }
 
@@ -188,6 +193,10 @@ impl Verification {
             (Verification::BuriedCharge, _) => {
                 "|h(0.5 ms) / h_ref − 1| of the soil bubble, h_ref the sweep's reference"
             }
+            (Verification::Shell, "hoop") => {
+                "|σ_θθ / σ_θθ,Lamé − 1| averaged over the mid-wall particles"
+            }
+            (Verification::Shell, _) => "|σ_m / (p a³/(b³ − a³)) − 1| of the wall's mean stress",
         }
     }
 
@@ -255,6 +264,14 @@ impl Verification {
                     )));
                 }
                 Ok((at / h_ref - 1.0).abs())
+            }
+            Verification::Shell => {
+                let v = crate::shell::verify(r)?;
+                Ok(if measure == "hoop" {
+                    v.hoop_error().abs()
+                } else {
+                    v.mean_error().abs()
+                })
             }
         }
     }

@@ -284,3 +284,21 @@ fn bad_material_point_sweeps_name_the_field() {
         assert_eq!(e.exit_code(), 2);
     }
 }
+
+/// Every sweep file the project ships loads, and every point of it is a valid scene, so that
+/// the report's command cannot fail on its input hours into a run.
+#[test]
+fn every_committed_sweep_file_loads_and_its_points_validate() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../sweeps");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 8, "{files:?}");
+    for f in &files {
+        let s = Sweep::load(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        s.check().unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+    }
+}
