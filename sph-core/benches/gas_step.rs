@@ -3,7 +3,8 @@
 //!
 //! A periodic cube of ideal gas (ρ = 1, e = 2.5) with a velocity field of amplitude 0.1 c, so
 //! that particles move and lists go stale. Variants: f64 with corrected gradients (the
-//! default), the Verlet skin off (a rebuild every step), standard gradients, and f32.
+//! default), the Verlet skin off (a rebuild every step), the density floor off, standard
+//! gradients, and f32.
 //! Throughput is in particle-steps; the pair interactions per step are printed at set-up.
 //!
 //! `cargo bench -p sph-core --bench gas_step`; figures in docs/benchmarks.md.
@@ -106,6 +107,16 @@ fn gas_step(c: &mut Criterion) {
         &mut g,
         "f64-corrected-no-skin",
         config(GradientForm::Corrected, 0.0),
+    );
+    // The continuity density floor (on by default) costs a kernel value per pair; here, in a
+    // gas near its lattice density, it never binds, so this is its price alone.
+    bench_variant::<f64>(
+        &mut g,
+        "f64-corrected-no-floor",
+        GasConfig {
+            density_floor: 0.0,
+            ..config(GradientForm::Corrected, 0.15)
+        },
     );
     bench_variant::<f64>(&mut g, "f64-standard", config(GradientForm::Standard, 0.15));
     bench_variant::<f32>(
