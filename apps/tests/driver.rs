@@ -776,6 +776,10 @@ fn the_density_floor_keeps_an_isolated_pair_from_collapsing() {
                 "variable_smoothing_length = true }",
                 &format!("variable_smoothing_length = true{floor} }}"),
             )
+            .replace(
+                "\"linear_momentum\"]",
+                "\"linear_momentum\", \"floored_particles\"]",
+            )
     };
     let off = scene(&text(", density_floor = 0.0"));
     let e = driver::run(
@@ -802,6 +806,10 @@ fn the_density_floor_keeps_an_isolated_pair_from_collapsing() {
     let balance = driver::cases::series_column(&dir, "energy_balance").unwrap();
     let e0 = balance[0];
     let drift = balance.iter().fold(0.0f64, |m, e| m.max((e - e0).abs())) / e0;
-    println!("floored ball: energy drift {drift:.2e} over 400 steps");
+    // The floor did bind (what the test is about), and the series says so.
+    let floored = driver::cases::series_column(&dir, "floored_particles").unwrap();
+    let most = floored.iter().copied().fold(0.0f64, f64::max);
+    println!("floored ball: energy drift {drift:.2e} over 400 steps, at most {most} floored");
     assert!(drift < 5e-3, "energy drift {drift}");
+    assert!(floored[0] == 0.0 && most >= 1.0, "{floored:?}");
 }

@@ -477,6 +477,7 @@ where
             Quantity::InternalEnergy
             | Quantity::ChemicalEnergy
             | Quantity::GasMeanPressure
+            | Quantity::FlooredParticles
             | Quantity::FrontRadius(_) => self.gas.quantity(q)?,
             Quantity::StrainEnergy
             | Quantity::PlasticDissipation

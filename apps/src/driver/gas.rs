@@ -541,6 +541,7 @@ where
             Quantity::LinearMomentum => d.momentum.to_vec(),
             Quantity::MaxSpeed => vec![p.v.iter().map(|v| v.norm().to_f64()).fold(0.0, f64::max)],
             Quantity::TimeStep => vec![d.dt],
+            Quantity::FlooredParticles => vec![d.floored as f64],
             // An ideal gas carries no chemical energy.
             Quantity::ChemicalEnergy if self.meta.ideal => vec![0.0],
             Quantity::ChemicalEnergy => {

@@ -424,6 +424,7 @@ where
             Quantity::InternalEnergy
             | Quantity::ChemicalEnergy
             | Quantity::GasMeanPressure
+            | Quantity::FlooredParticles
             | Quantity::FrontRadius(_) => {
                 return Err(RunError::Unsupported(format!(
                     "series quantity {:?} in a scene without a gas",

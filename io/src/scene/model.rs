@@ -1357,6 +1357,9 @@ pub enum Quantity {
     MaxSpeed,
     /// Volume-averaged gas pressure (Pa).
     GasMeanPressure,
+    /// Gas particles held at the continuity density floor by the last step
+    /// (`sph.density_floor`): how much of the gas the floor is holding up.
+    FlooredParticles,
     /// Volume-averaged mean stress tr σ/3 of the solids (Pa, tension positive).
     SolidMeanStress,
     /// Largest broken-bond fraction (-).
@@ -1418,6 +1421,7 @@ impl Quantity {
             Quantity::LinearMomentum => "linear_momentum",
             Quantity::MaxSpeed => "max_speed",
             Quantity::GasMeanPressure => "gas_mean_pressure",
+            Quantity::FlooredParticles => "floored_particles",
             Quantity::SolidMeanStress => "solid_mean_stress",
             Quantity::MaxDamage => "max_damage",
             Quantity::FragmentCount => "fragment_count",

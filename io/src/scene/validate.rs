@@ -1488,7 +1488,11 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
         for (i, q) in s.quantities.iter().enumerate() {
             let p = format!("output.series.quantities[{i}]");
             match q {
-                Quantity::InternalEnergy | Quantity::GasMeanPressure if !any_gas => {
+                Quantity::InternalEnergy
+                | Quantity::GasMeanPressure
+                | Quantity::FlooredParticles
+                    if !any_gas =>
+                {
                     v.f.expected(
                         &p,
                         format!("{} needs a gas body", q.name()),

@@ -481,6 +481,10 @@ pub struct GasDiagnostics<const D: usize> {
     pub max_h: f64,
     /// Particles whose M fell back to the identity at the last evaluation.
     pub fallback: usize,
+    /// Particles held at the continuity density floor (`GasConfig::density_floor` × the
+    /// kernel sum) by the last step: where the floor binds, continuity density has drifted
+    /// below what the particle's kernel sees (0 with summation density or no floor).
+    pub floored: usize,
     /// Neighbour-list rebuilds so far.
     pub rebuilds: u64,
     /// Ghost particles of the current list.
@@ -808,6 +812,12 @@ where
             min_h: f64::INFINITY,
             max_h: 0.0,
             fallback: self.fallback.iter().filter(|&&f| f).count(),
+            floored: s
+                .rho
+                .iter()
+                .zip(&self.rates)
+                .filter(|(rho, r)| r.rho_floor > T::zero() && **rho <= r.rho_floor)
+                .count(),
             rebuilds: self.rebuilds,
             ghosts: self.ghosts.len(),
             pairs: self.pairs.total(),
