@@ -9,8 +9,9 @@
 //!   scene's geometry in ParaView before running it.
 //! - `pdsph run [SCENE] [--case LABEL] [--out DIR] [--threads N] [--checkpoint STEPS]
 //!   [--restart]` validates the scene, builds only the stages it declares and runs it (see
-//!   [`pdsph_apps::driver`]). Without a scene it runs the embedded default
-//!   (`scenes/default.toml`: an elastic soil column under a step load, under a minute). Exit
+//!   [`pdsph_apps::driver`]). Without a scene it runs the embedded default, the soil blast of
+//!   Sec. 5.3 as `scenes/soil-blast.toml` writes it (Δ = 1 mm, 56,560 particles, 50 µs, about
+//!   a minute on 2 cores), into `out/soil-blast`. Exit
 //!   codes: 0 done, 1 solver or output failure, 2 invalid scene, 3 blow-up (NaN or energy jump;
 //!   the last frame is in `DIR/blowup.pvd`).
 //! - `pdsph sweep SWEEP-FILE… [--out DIR] [--report FILE] [--threads N] [--check]` runs each
@@ -68,9 +69,9 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
-    /// Run a scene (default: the embedded soil-column demo).
+    /// Run a scene (default: the embedded soil-blast case).
     Run {
-        /// Scene file (default: the embedded `scenes/default.toml`).
+        /// Scene file (default: the embedded `scenes/soil-blast.toml`, as written).
         scene: Option<PathBuf>,
         /// Sweep case (default: the scene as written).
         #[arg(long)]
@@ -454,8 +455,9 @@ fn generate_cmd(
     }
 }
 
-/// The embedded default scene of `pdsph run`.
-const DEFAULT_SCENE: &str = include_str!("../../../scenes/default.toml");
+/// The embedded default scene of `pdsph run`: the soil blast of Sec. 5.3 at its default
+/// resolution (issue 8: a small soil-blast case, a few minutes on 2 cores at most).
+const DEFAULT_SCENE: &str = include_str!("../../../scenes/soil-blast.toml");
 
 #[derive(clap::Args)]
 struct RunArgs {
@@ -485,7 +487,7 @@ fn run(path: Option<&Path>, case: Option<&str>, args: RunArgs) -> ExitCode {
     let loaded = match path {
         Some(p) => Scene::load(p),
         None => Scene::from_source(pdsph_io::scene::SceneSource::from_text(
-            "scenes/default.toml",
+            "scenes/soil-blast.toml",
             DEFAULT_SCENE,
         )),
     };
