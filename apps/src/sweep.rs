@@ -58,9 +58,10 @@
 //! Peak memory: on Linux the kernel's high-water mark of the process is reset before each run
 //! (`/proc/self/clear_refs`, value 5) and read after it (`VmHWM`). The reset sets the mark to
 //! the *current* resident size, which includes the process's baseline and whatever the
-//! allocator kept from earlier runs, so a run's figure is an upper bound of its own peak that
-//! can creep along a sweep; to measure one choice alone, sweep it alone. Elsewhere it is
-//! `NaN`. Wall time is the whole run as the driver does it, including the verification's own
+//! allocator kept from earlier runs; with glibc the free memory of its heaps is handed back
+//! first (`malloc_trim`), so what remains is the baseline and fragmentation. A run's figure is
+//! an upper bound of its own peak that can still creep a little along a sweep; to measure one
+//! choice alone, sweep it alone. Elsewhere it is `NaN`. Wall time is the whole run as the driver does it, including the verification's own
 //! reading of the outputs (the soil column regenerates its particles to find the top set's
 //! height: a fraction of a second at 5,120 particles).
 //!
@@ -899,9 +900,34 @@ pub struct SweepRuns {
     pub runs: Vec<Measurement>,
 }
 
+/// Hands the free memory the allocator keeps back to the kernel, then resets the process's
+/// high-water mark to its resident size; false where the reset is not available.
 fn reset_peak_rss() -> bool {
+    release_freed_memory();
     std::fs::write("/proc/self/clear_refs", "5").is_ok()
 }
+
+/// glibc keeps freed blocks of earlier runs in its heaps (one per thread that allocated), and a
+/// high-water mark reset starts from the resident size they hold, so a small run after a large
+/// one reported the large one's memory. Measured (`pdsph sweep
+/// sweeps/soil-column-time-step.toml sweeps/shell.toml`): the Δ = 0.125 m conservative-step run
+/// after the eigenvalue one, 61.1 MiB without this and 45.7 MiB with it; the shell's Δ = 0.1 m
+/// run after that sweep still reads 48.7 MiB against 18 MiB alone (what is not free — live
+/// data, fragmentation — stays).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn release_freed_memory() {
+    unsafe extern "C" {
+        fn malloc_trim(pad: usize) -> std::ffi::c_int;
+    }
+    // SAFETY: malloc_trim takes no pointers and only returns the free pages of glibc's heaps
+    // to the kernel; it is safe to call at any time.
+    unsafe {
+        malloc_trim(0);
+    }
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn release_freed_memory() {}
 
 fn peak_rss_mib() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -1330,7 +1356,8 @@ pub fn report(runs: &SweepRuns, assets: &str) -> String {
         s,
         "Sweep file `{}` (verification `{}`, base {}); error: {}. \
          Wall time is the whole run (generation, build, solve, outputs); peak memory is the \
-         process's resident high-water mark during the run. Data: [`{name}.csv`]({assets}/{name}.csv).\n",
+         process's resident high-water mark during the run (reset before it, after the \
+         allocator returned what earlier runs freed: an upper bound). Data: [`{name}.csv`]({assets}/{name}.csv).\n",
         sw.file.display(),
         spec.case.name(),
         spec.scene
