@@ -6,7 +6,11 @@
 //! - `elastic/solver`: the same solver stepped directly, without the driver: the difference is
 //!   all a scene without a gas pays for the driver and the SPH machinery it does not build;
 //! - `dp_viscosity/driver`: the same scene with Drucker–Prager plasticity and artificial
-//!   viscosity, hitting its fixed base at 1 m/s with a low cohesion so that it yields.
+//!   viscosity, hitting its fixed base at 1 m/s with a low cohesion so that it yields;
+//! - `coupled/soil_blast`: one coupled PD–SPH step of `scenes/soil-blast.toml` as written
+//!   (Sec. 5.3 at Δ = 1 mm: 56,352 PD + 208 SPH particles, Drucker–Prager, viscosity, erosion),
+//!   the time step from the solids' and the gas's votes as the driver takes it, from the
+//!   detonation on (the interphase zone loaded, the gas at GPa).
 //!
 //! `cargo bench -p pdsph-apps --bench driver`
 
@@ -92,11 +96,37 @@ impl PdJob<f64, 3> for Bare<'_> {
     }
 }
 
+/// The coupled step of the soil blast, the time step chosen as `driver::run` chooses it.
+fn bench_coupled(c: &mut Criterion) {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/soil-blast.toml");
+    let s = Scene::load(std::path::Path::new(path)).expect("the soil-blast scene loads");
+    let mut sim = driver::build(&s, &s.cases[0]).expect("builds");
+    let n = sim.len() as u64;
+    let mut step = move || {
+        let dt = sim
+            .stable_dt()
+            .unwrap()
+            .iter()
+            .map(|v| v.1)
+            .fold(f64::INFINITY, f64::min);
+        sim.step(dt).unwrap();
+        black_box(sim.non_finite());
+    };
+    // Past the first step, which finds the solid's stable step (an eigenvalue estimate).
+    step();
+    let mut g = c.benchmark_group("coupled");
+    g.throughput(Throughput::Elements(n));
+    g.sample_size(10);
+    g.bench_function("soil_blast", |b| b.iter(&mut step));
+    g.finish();
+}
+
 fn driver_cost(c: &mut Criterion) {
     let elastic = scene(ELASTIC, "");
     bench_driver(c, "elastic", &elastic);
     run_pd::<f64, 3, _>(&elastic, &elastic.cases[0], Bare(c)).unwrap();
     bench_driver(c, "dp_viscosity", &scene(DP, DP_EFFECTS));
+    bench_coupled(c);
 }
 
 criterion_group! {
