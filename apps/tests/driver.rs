@@ -813,3 +813,52 @@ fn the_density_floor_keeps_an_isolated_pair_from_collapsing() {
     assert!(drift < 5e-3, "energy drift {drift}");
     assert!(floored[0] == 0.0 && most >= 1.0, "{floored:?}");
 }
+
+/// The solid's stable-step vote with `solver.explicit.stable_step = "conservative"` is the CFL
+/// fraction of the stiffness bound 2/√λ̄ (`PdSolver::conservative_critical_step`, no eigenvalue
+/// solve), and below the default vote from 2/ω_max, since the bound is a lower bound of the
+/// critical step. In a coupled scene the conservative vote is taken at once, not deferred as
+/// the eigenvalue estimate is.
+#[test]
+fn the_conservative_stable_step_is_the_bound_and_below_the_eigenvalue_step() {
+    use constitutive::ConstitutiveModel;
+    use pd_core::PdSolver;
+    use pdsph_apps::pd_build::{BuildError, PdCase, PdJob, run_pd};
+    struct Bound;
+    impl PdJob<f64, 3> for Bound {
+        type Output = f64;
+        fn run<M: ConstitutiveModel<f64, 3> + 'static>(
+            self,
+            s: PdSolver<f64, 3, M>,
+            _case: &PdCase<f64, 3>,
+        ) -> Result<f64, BuildError> {
+            Ok(s.conservative_critical_step())
+        }
+    }
+    let conservative = |t: String| {
+        t.replace(
+            "[solver.explicit]",
+            "[solver.explicit]\nstable_step = \"conservative\"",
+        )
+    };
+    let solid_vote = |s: &Scene| {
+        let votes = build(s).stable_dt().unwrap();
+        votes
+            .iter()
+            .find(|v| v.0.starts_with("peridynamics"))
+            .copied()
+            .unwrap()
+    };
+    let time = "cfl = 0.5\nend_time = 1e-3";
+    let eigen = solid_vote(&scene(&block(ELASTIC, "", time))).1;
+    let s = scene(&conservative(block(ELASTIC, "", time)));
+    let vote = solid_vote(&s).1;
+    let bound = run_pd::<f64, 3, _>(&s, &s.cases[0], Bound).unwrap();
+    println!("solid vote: eigenvalue {eigen:e} s, conservative {vote:e} s");
+    assert_eq!(vote, 0.5 * bound);
+    assert!(vote < eigen, "{vote} against {eigen}");
+
+    let (name, dt) = solid_vote(&scene(&coupled_shell(conservative)));
+    assert_eq!(name, "peridynamics");
+    assert!(dt.is_finite() && dt > 0.0, "{dt}");
+}

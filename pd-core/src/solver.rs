@@ -609,11 +609,11 @@ where
     /// A conservative stable time step: 0.9 (a safety factor) × the bound
     /// [`PdSolver::conservative_critical_step`].
     pub fn stable_time_step(&self) -> T {
-        let critical = self.conservative_critical_step();
-        if critical == f64::INFINITY {
-            T::MAX
+        let lam = self.eigenvalue_bound();
+        if lam > 0.0 {
+            T::c(0.9 * 2.0 / lam.sqrt())
         } else {
-            T::c(0.9 * critical)
+            T::MAX
         }
     }
 
@@ -623,6 +623,17 @@ where
     /// stabilisation stiffness); infinite for a body without stiffness. See
     /// [`crate::stiffness_bound`].
     pub fn conservative_critical_step(&self) -> f64 {
+        let lam = self.eigenvalue_bound();
+        if lam > 0.0 {
+            2.0 / lam.sqrt()
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// λ of [`PdSolver::conservative_critical_step`]: the largest ratio of a particle's
+    /// stiffness bound to its density (0 without stiffness).
+    fn eigenvalue_bound(&self) -> f64 {
         let bound = crate::stiffness_bound(
             &self.body,
             &self.bonds,
@@ -630,16 +641,11 @@ where
             self.model.elasticity(),
             self.options.stabilization,
         );
-        let lam = bound
+        bound
             .iter()
             .zip(&self.body.density)
             .map(|(&k, &r)| (k / r).to_f64())
-            .fold(0.0_f64, f64::max);
-        if lam > 0.0 {
-            2.0 / lam.sqrt()
-        } else {
-            f64::INFINITY
-        }
+            .fold(0.0_f64, f64::max)
     }
 
     /// Checks a time step for stability, in two tiers. A step within the conservative bound

@@ -551,6 +551,15 @@ where
         // is at least c × stable_time_step / 0.9.
         if self.vote.is_none() {
             let scene = self.pd_meta.scene();
+            // The conservative estimate needs no eigenvalue solve: take it at once.
+            if let sm::Solver::Explicit(e) = &scene.solver
+                && e.stable_step == Some(sm::StableStep::Conservative)
+            {
+                self.vote = Some(super::pd::solid_vote(self.solver.pd(), scene)?);
+            }
+        }
+        if self.vote.is_none() {
+            let scene = self.pd_meta.scene();
             let floor = *self.vote_floor.get_or_insert_with(|| {
                 scene.time.dt.is_none().then(|| {
                     scene.time.cfl.unwrap_or(0.9) * self.solver.pd().stable_time_step().to_f64()

@@ -11,9 +11,10 @@
 //! update has no return mapping; viscosity, stabilisation, damage and damping exist only when
 //! asked for. [`RunInfo`] records what was built and goes into every output's provenance.
 //!
-//! **Time step.** Each stage votes a stable step: the peridynamic body 2/ω_max from the
-//! Krylov–Schur estimate of the largest eigenvalue of M⁻¹K (or the scene's fixed Δt, checked
-//! against it), the gas its CFL, force and density votes. The step taken is the smallest vote.
+//! **Time step.** Each stage votes a stable step: the peridynamic body `time.cfl` (default
+//! 0.9) × 2/ω_max from the Krylov–Schur estimate of the largest eigenvalue of M⁻¹K, or × the
+//! conservative stiffness bound with `solver.explicit.stable_step = "conservative"` (or the
+//! scene's fixed Δt, checked against them), the gas its CFL, force and density votes. The step taken is the smallest vote.
 //!
 //! **Guards.** After every step the fields are scanned for non-finite values (a particle
 //! turned inside out or a collapsing SPH step counts too) and, every 50 steps, the energy

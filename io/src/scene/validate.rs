@@ -845,7 +845,7 @@ pub fn validate(scene: &SceneFile, source: &SceneSource) -> Findings {
         }
     }
 
-    solver_and_time(&mut v, scene);
+    solver_and_time(&mut v, scene, any_solid);
     output(&mut v, scene, any_gas, any_solid, d);
     f
 }
@@ -1264,7 +1264,7 @@ fn relaxation_limits(v: &mut V<'_>, p: &str, tolerance: f64, max_iterations: u64
     }
 }
 
-fn solver_and_time(v: &mut V<'_>, scene: &SceneFile) {
+fn solver_and_time(v: &mut V<'_>, scene: &SceneFile, any_solid: bool) {
     match &scene.solver {
         Solver::Explicit(_) => {}
         Solver::DynamicRelaxation(dr) => {
@@ -1349,14 +1349,28 @@ fn solver_and_time(v: &mut V<'_>, scene: &SceneFile) {
         }
     }
     let t = &scene.time;
-    if let (Some(_), Solver::Explicit(e)) = (t.dt, &scene.solver)
+    if let Solver::Explicit(e) = &scene.solver
         && let Some(k) = e.stable_step
     {
-        v.f.expected(
-            "solver.explicit.stable_step",
-            format!("{k:?} with a fixed time.dt (it chooses what time.cfl scales)"),
-            "no stable_step, or time.cfl instead of time.dt",
-        );
+        let name = match k {
+            StableStep::Eigenvalue => "eigenvalue",
+            StableStep::Conservative => "conservative",
+        };
+        if t.dt.is_some() {
+            v.f.expected(
+                "solver.explicit.stable_step",
+                format!(
+                    "stable_step = {name:?} with a fixed time.dt (it chooses what time.cfl scales)"
+                ),
+                "no stable_step, or time.cfl instead of time.dt",
+            );
+        } else if !any_solid {
+            v.f.expected(
+                "solver.explicit.stable_step",
+                format!("stable_step = {name:?} in a scene without a solid body (it chooses a solid's step)"),
+                "no stable_step",
+            );
+        }
     }
     match (t.dt, t.cfl) {
         (Some(dt), None) => {
