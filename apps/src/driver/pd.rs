@@ -60,6 +60,9 @@ pub(super) struct Meta {
     scene: sm::SceneFile,
     sets: std::collections::HashMap<String, Vec<u32>>,
     body_of: Vec<u32>,
+    /// The fragment sizes of the last state asked for, keyed by (steps, iteration, time bits):
+    /// `fragment_count` and `fragment_sizes` of one series row share one union–find.
+    fragments: std::sync::Mutex<Option<((u64, u64, u64), Vec<u32>)>>,
 }
 
 impl Meta {
@@ -78,6 +81,7 @@ impl Meta {
                 .iter()
                 .map(|&i| case.particles.body[i as usize])
                 .collect(),
+            fragments: std::sync::Mutex::new(None),
         }
     }
 }
@@ -167,6 +171,25 @@ impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> PdView<'_, T, D, M>
 where
     Dim<D>: DimOps<D>,
 {
+    /// The sizes of the body's fragments ([`pd_core::Fragments`]), found once per state.
+    fn fragment_sizes(&self) -> Vec<u32> {
+        let s = self.solver;
+        let key = (s.steps(), self.iteration.unwrap_or(0), s.time().to_bits());
+        let mut cache = self
+            .meta
+            .fragments
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        match &*cache {
+            Some((k, sizes)) if *k == key => sizes.clone(),
+            _ => {
+                let sizes = s.bonds().fragments().sizes;
+                *cache = Some((key, sizes.clone()));
+                sizes
+            }
+        }
+    }
+
     fn u(&self) -> &[SVector<T, D>] {
         self.displacement
             .unwrap_or(&self.solver.displacement()[..self.solver.body().len()])
@@ -431,9 +454,9 @@ where
                     q.name()
                 )));
             }
-            Quantity::FragmentCount => vec![s.bonds().fragments().count() as f64],
+            Quantity::FragmentCount => vec![self.fragment_sizes().len() as f64],
             Quantity::FragmentSizes => {
-                sm::fragment_size_row(s.bonds().fragments().sizes.iter().map(|&n| n as u64))
+                sm::fragment_size_row(self.fragment_sizes().iter().map(|&n| n as u64))
             }
             Quantity::EjectaHeight(h) => vec![self.ejecta_height(h)?],
             Quantity::MinPairDistance if s.contact().is_some() => {
