@@ -46,7 +46,9 @@
 //! `[material_point]` table is the base and axis keys are relative to it); `buried-charge` —
 //! `bubble`, |h(0.5 ms) / h_ref − 1| of the scene's `ejecta_height`, against the sweep file's
 //! `reference = h_ref` (m: the finest run one could afford; there is no exact answer, so this
-//! is a convergence study, and `reference` is refused for the other verifications).
+//! is a convergence study, and `reference` is refused for the other verifications); `shell` —
+//! `mean_stress`, |σ_m / (p a³/(b³ − a³)) − 1| of the pressurised shell's wall against Lamé, or
+//! `hoop`, the mid-wall hoop stress against Lamé ([`crate::shell`]).
 //!
 //! Outputs ([`write_outputs`]): `OUT/<sweep>.csv` with the header
 //! `case,<one column per axis>,error,wall_s,peak_mib` (a failed run has `NaN` error; why it
@@ -929,6 +931,16 @@ fn release_freed_memory() {
 #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
 fn release_freed_memory() {}
 
+/// What the report's peak-memory column is, as [`reset_peak_rss`] measures it here.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+const PEAK_MEANING: &str =
+    "reset before it, after the allocator returned what earlier runs freed: an upper bound";
+#[cfg(all(target_os = "linux", not(target_env = "gnu")))]
+const PEAK_MEANING: &str =
+    "reset before it to the resident size, which holds what earlier runs left: an upper bound";
+#[cfg(not(target_os = "linux"))]
+const PEAK_MEANING: &str = "not measured on this platform: NaN";
+
 fn peak_rss_mib() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
@@ -1356,8 +1368,7 @@ pub fn report(runs: &SweepRuns, assets: &str) -> String {
         s,
         "Sweep file `{}` (verification `{}`, base {}); error: {}. \
          Wall time is the whole run (generation, build, solve, outputs); peak memory is the \
-         process's resident high-water mark during the run (reset before it, after the \
-         allocator returned what earlier runs freed: an upper bound). Data: [`{name}.csv`]({assets}/{name}.csv).\n",
+         process's resident high-water mark during the run ({}). Data: [`{name}.csv`]({assets}/{name}.csv).\n",
         sw.file.display(),
         spec.case.name(),
         spec.scene
@@ -1367,6 +1378,7 @@ pub fn report(runs: &SweepRuns, assets: &str) -> String {
                 p.display()
             )),
         sw.error_meaning(),
+        PEAK_MEANING,
         name = sw.name,
     );
     let front: Vec<usize> = pareto_fronts(runs)
