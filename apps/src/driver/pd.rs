@@ -62,8 +62,11 @@ pub(super) struct Meta {
     body_of: Vec<u32>,
     /// The fragment sizes of the last state asked for, keyed by (steps, iteration, time bits):
     /// `fragment_count` and `fragment_sizes` of one series row share one union–find.
-    fragments: std::sync::Mutex<Option<((u64, u64, u64), Vec<u32>)>>,
+    fragments: std::sync::Mutex<Option<(StateKey, Vec<u32>)>>,
 }
+
+/// A state of the solid for caching what is computed from it: (steps, ADR iteration, time bits).
+type StateKey = (u64, u64, u64);
 
 impl Meta {
     /// The scene of the case.
