@@ -302,3 +302,40 @@ fn every_committed_sweep_file_loads_and_its_points_validate() {
         s.check().unwrap_or_else(|e| panic!("{}: {e}", f.display()));
     }
 }
+
+/// The shell verification (`apps::shell::verify`, what the `shell` sweep case measures) on the
+/// paper's coarse Δ = 0.1 m with ν = 0.45 over 30 ms (about 1.5 s): the gas reaches its
+/// pressure, and the wall's mean stress and mid-wall hoop stress come out tensile, as Lamé's
+/// are for an inner pressure, with finite errors. Not an accuracy test: at this spacing the wall
+/// is one particle thick (docs/accuracy-cost.md: errors of several hundred per cent).
+#[test]
+fn the_shell_verification_reads_a_finished_coarse_shell() {
+    use pdsph_apps::driver::cases::run_listed;
+    use pdsph_io::scene::{Scene, SceneSource};
+    let text = std::fs::read_to_string(scenes().join("spherical-shell.toml")).unwrap();
+    let text = text[..text.find("[[sweep]]").unwrap()]
+        .replace("end_time = 0.05", "end_time = 0.03")
+        .replace("poisson_ratio = 0.499", "poisson_ratio = 0.45");
+    let scene = Scene::from_source(SceneSource::from_text("shell.toml", &text)).unwrap();
+    let case = scene.cases[0].clone();
+    let out = tmp("shell");
+    let runs = run_listed(
+        scene,
+        &[("coarse".into(), case)],
+        &out,
+        Some(2),
+        "test",
+        pdsph_apps::shell::verify,
+    )
+    .unwrap();
+    let v = &runs.results[0].1;
+    println!(
+        "p {:.4e} Pa, mean stress {:.4e} against {:.4e}, hoop {:.4e} against {:.4e} ({} mid-wall)",
+        v.pressure, v.mean_stress, v.lame_mean, v.hoop_mid, v.lame_hoop_mid, v.mid_particles
+    );
+    assert!(v.pressure > 0.0 && v.lame_mean > 0.0 && v.lame_hoop_mid > 0.0);
+    assert!(v.mean_stress > 0.0, "mean stress {}", v.mean_stress);
+    assert!(v.hoop_mid > 0.0, "hoop {}", v.hoop_mid);
+    assert!(v.mid_particles > 0);
+    assert!(v.mean_error().is_finite() && v.hoop_error().is_finite());
+}
