@@ -552,9 +552,7 @@ where
         if self.vote.is_none() {
             let scene = self.pd_meta.scene();
             // The conservative estimate needs no eigenvalue solve: take it at once.
-            if let sm::Solver::Explicit(e) = &scene.solver
-                && e.stable_step == Some(sm::StableStep::Conservative)
-            {
+            if scene.solver.stable_step() == sm::StableStep::Conservative {
                 self.vote = Some(super::pd::solid_vote(self.solver.pd(), scene)?);
             }
         }

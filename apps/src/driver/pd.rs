@@ -128,11 +128,7 @@ where
             dt
         }
         (None, cfl) => {
-            let estimate = match &scene.solver {
-                sm::Solver::Explicit(e) => e.stable_step.unwrap_or_default(),
-                _ => sm::StableStep::Eigenvalue,
-            };
-            let critical = match estimate {
+            let critical = match scene.solver.stable_step() {
                 sm::StableStep::Eigenvalue => solver.largest_eigenvalue(1e-6)?.critical_time_step,
                 sm::StableStep::Conservative => solver.conservative_critical_step(),
             };

@@ -997,6 +997,15 @@ impl Solver {
             Solver::QuasiStatic(_) => "quasi_static",
         }
     }
+
+    /// The solid's stable-step estimate an explicit solve scales by `time.cfl` (the default
+    /// for the other solvers and when the scene does not say).
+    pub fn stable_step(&self) -> StableStep {
+        match self {
+            Solver::Explicit(e) => e.stable_step.unwrap_or_default(),
+            _ => StableStep::Eigenvalue,
+        }
+    }
 }
 
 /// Explicit dynamics options.
@@ -1023,6 +1032,16 @@ pub enum StableStep {
     /// The conservative bound from each particle's stiffness bound (Gershgorin-like, as ADR's
     /// fictitious density uses): no solve, a smaller step.
     Conservative,
+}
+
+impl StableStep {
+    /// The scene-file spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            StableStep::Eigenvalue => "eigenvalue",
+            StableStep::Conservative => "conservative",
+        }
+    }
 }
 
 /// Reaction to a time step above the stable estimate.

@@ -1352,10 +1352,7 @@ fn solver_and_time(v: &mut V<'_>, scene: &SceneFile, any_solid: bool) {
     if let Solver::Explicit(e) = &scene.solver
         && let Some(k) = e.stable_step
     {
-        let name = match k {
-            StableStep::Eigenvalue => "eigenvalue",
-            StableStep::Conservative => "conservative",
-        };
+        let name = k.name();
         if t.dt.is_some() {
             v.f.expected(
                 "solver.explicit.stable_step",
