@@ -414,11 +414,22 @@ where
             sm::Condition::Velocity {
                 velocity,
                 time_function,
-            } => solver.add_constraint(Constraint::velocity(
-                set,
-                vector(velocity),
-                to_time_function(time_function),
-            ))?,
+                ..
+            } => {
+                let mask = bc
+                    .condition
+                    .components(D)
+                    .map_err(|e| BuildError::Unsupported(format!("boundaries.{name}: {e}")))?;
+                let mut c =
+                    Constraint::velocity(set, vector(velocity), to_time_function(time_function));
+                for k in 0..D {
+                    c.components[k] = mask[k];
+                    if !mask[k] {
+                        c.velocity[k] = T::zero();
+                    }
+                }
+                solver.add_constraint(c)?
+            }
         }
     }
 

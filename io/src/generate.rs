@@ -594,8 +594,11 @@ fn region_shape(s: &SceneFile, path: &str, g: &Geometry) -> Option<Shape> {
 }
 
 fn selections<T: Real, const D: usize>(s: &SceneFile, out: &mut Particles<T, D>, f: &mut Findings) {
-    // Which constraint each particle carries: 0 none, 1 roller/fixed, 2 velocity.
-    let mut owner: HashMap<u32, (usize, bool)> = HashMap::new();
+    // The components each particle's earlier sets prescribe: (set, mask, is a velocity). A
+    // prescribed velocity may share a particle with another set only on other components
+    // (a platen pushing along z over a roller face along x); validation has named a bad
+    // component list already, so such a set claims nothing here.
+    let mut claims: HashMap<u32, Vec<(usize, [bool; 3], bool)>> = HashMap::new();
     for (bi, (name, bc)) in s.boundaries.iter().enumerate() {
         let key = format!("boundaries.{name}");
         let Some(region) = region_shape(s, &format!("{key}.region"), &bc.region) else {
@@ -610,23 +613,25 @@ fn selections<T: Real, const D: usize>(s: &SceneFile, out: &mut Particles<T, D>,
             );
         }
         let is_velocity = matches!(bc.condition, Condition::Velocity { .. });
-        for &i in &idx {
-            if let Some(&(other, other_vel)) = owner.get(&i)
-                && (is_velocity || other_vel)
-            {
-                let (on, _) = &s.boundaries.0[other];
-                f.expected(
+        let mask = bc.condition.components(s.dimension).unwrap_or([false; 3]);
+        'particles: for &i in &idx {
+            for &(other, other_mask, other_vel) in claims.get(&i).into_iter().flatten() {
+                let shared = (0..3).any(|k| mask[k] && other_mask[k]);
+                if shared && (is_velocity || other_vel) {
+                    let (on, _) = &s.boundaries.0[other];
+                    f.expected(
                         format!("{key}.region"),
                         format!(
-                            "conflicting boundary sets: particle {i} is in {name:?} and {on:?}, and a prescribed velocity cannot be combined with another condition"
+                            "conflicting boundary sets: particle {i} is in {name:?} and {on:?}, and a prescribed velocity cannot be combined with another condition on the same component"
                         ),
-                        "disjoint regions for prescribed velocities",
+                        "disjoint regions, or disjoint `components`, for prescribed velocities",
                     );
-                break;
+                    break 'particles;
+                }
             }
         }
         for &i in &idx {
-            owner.entry(i).or_insert((bi, is_velocity));
+            claims.entry(i).or_default().push((bi, mask, is_velocity));
         }
         out.selections.push(ParticleSelection { key, indices: idx });
     }

@@ -167,3 +167,38 @@ fn a_good_scene_becomes_broken_by_each_edit() {
     let errors = all_errors(&p);
     assert!(errors.iter().all(|d| !d.is_error()), "{errors:?}");
 }
+
+#[test]
+fn a_platen_may_share_particles_with_a_roller_on_another_component() {
+    // The conflicting-boundaries scene pushes (velocity) a set that overlaps a fixed one. A
+    // platen prescribing z only over a roller along x shares no component: accepted. The same
+    // platen over a roller along z shares one: the conflict is named.
+    let base =
+        std::fs::read_to_string(root().join("tests/scenes/broken/conflicting-boundaries.toml"))
+            .unwrap();
+    let platen = base.replace(
+        "condition = { velocity = { velocity = [0.0, 0.0, 1.0] } }",
+        "condition = { velocity = { velocity = [0.0, 0.0, 1.0], components = [\"z\"] } }",
+    );
+    assert_ne!(platen, base);
+    let dir = std::env::temp_dir().join(format!("pdsph-platen-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let write = |name: &str, roller: &str| {
+        let p = dir.join(name);
+        let text = platen.replace(
+            "condition = \"fixed\"",
+            &format!("condition = {{ roller = {{ normal = {roller} }} }}"),
+        );
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let apart = all_errors(&write("apart.toml", "[1.0, 0.0, 0.0]"));
+    assert!(apart.iter().all(|d| !d.is_error()), "{apart:?}");
+    let shared = all_errors(&write("shared.toml", "[0.0, 0.0, 1.0]"));
+    assert!(
+        shared.iter().any(|d| d.is_error()
+            && d.path == "boundaries.push.region"
+            && d.message.contains("on the same component")),
+        "{shared:?}"
+    );
+}

@@ -754,14 +754,68 @@ pub enum Condition {
         /// Unit normal along a coordinate axis, into the body.
         normal: Vec<f64>,
     },
-    /// Prescribed velocity v(t) = velocity · f(t).
+    /// Prescribed velocity v(t) = velocity · f(t) on the listed components.
     Velocity {
-        /// Velocity (m/s), D components.
+        /// Velocity (m/s), D components (those not prescribed are ignored).
         velocity: Vec<f64>,
         /// Time function. Default step.
         #[serde(default)]
         time_function: TimeFunction,
+        /// The components prescribed, by axis name (`"x"`, `"y"`, `"z"`); the others stay
+        /// free. Default: all. `["z"]` on a loaded face is a lubricated platen: it pushes along
+        /// z and lets the face spread (Peridigm's prescribed displacement per coordinate).
+        #[serde(default)]
+        components: Option<Vec<String>>,
     },
+}
+
+impl Condition {
+    /// The displacement components this condition prescribes, as a mask over x, y, z
+    /// (`d` the scene's dimension): all for `fixed`, the normal's non-zero components for
+    /// `roller` and `symmetry`, the listed ones (default all) for `velocity`. An unknown or
+    /// out-of-dimension axis name is an error naming it.
+    pub fn components(&self, d: usize) -> Result<[bool; 3], String> {
+        let normal_mask = |n: &[f64]| {
+            let mut m = [false; 3];
+            for (k, x) in n.iter().take(d.min(3)).enumerate() {
+                m[k] = *x != 0.0;
+            }
+            m
+        };
+        let all = [0 < d, 1 < d, 2 < d];
+        match self {
+            Condition::Fixed => Ok(all),
+            Condition::Roller { normal } | Condition::Symmetry { normal } => {
+                Ok(normal_mask(normal))
+            }
+            Condition::Velocity { components, .. } => match components {
+                None => Ok(all),
+                Some(list) => axis_mask(list, d),
+            },
+        }
+    }
+}
+
+/// Axis names (`"x"`, `"y"`, `"z"`, each at most once, within dimension `d`) as a mask.
+fn axis_mask(list: &[String], d: usize) -> Result<[bool; 3], String> {
+    const AXES: [&str; 3] = ["x", "y", "z"];
+    if list.is_empty() {
+        return Err("an empty list of components".into());
+    }
+    let mut m = [false; 3];
+    for name in list {
+        let Some(k) = AXES[..d.min(3)].iter().position(|a| a == name) else {
+            return Err(format!(
+                "component {name:?} is not an axis of a {d}D scene (expected one of {:?})",
+                &AXES[..d.min(3)]
+            ));
+        };
+        if m[k] {
+            return Err(format!("component {name:?} is listed twice"));
+        }
+        m[k] = true;
+    }
+    Ok(m)
 }
 
 /// A rigid wall.

@@ -668,7 +668,15 @@ pub fn validate(scene: &SceneFile, source: &SceneSource) -> Findings {
             Condition::Velocity {
                 velocity,
                 time_function,
+                ..
             } => {
+                if let Err(what) = bc.condition.components(d) {
+                    v.f.expected(
+                        format!("{p}.condition.velocity.components"),
+                        what,
+                        "a non-empty list of distinct axis names such as [\"z\"] or [\"x\", \"y\"]",
+                    );
+                }
                 v.vector(
                     &format!("{p}.condition.velocity.velocity"),
                     velocity,
