@@ -257,6 +257,35 @@ fn a_restarted_gas_run_is_bitwise_the_uninterrupted_one() {
     restart_is_bitwise(&gas_ball(60), "gas", 33);
 }
 
+/// The soil blast of Sec. 5.3 at Δ = 2.5 mm (about 3,600 soil and 8 gas particles), with
+/// contact, to 20 µs (the dome measured within 6 mm of the axis: two spacings): every coupled stage (interphase zone, erosion, contact, plasticity,
+/// viscosity across species) runs and carries state across the checkpoint.
+fn small_blast() -> String {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let text = std::fs::read_to_string(root.join("scenes/soil-blast.toml")).unwrap();
+    let cut = text[..text.find("[[sweep]]").unwrap()].to_string();
+    let edited = cut
+        .replace("spacing = 1.0e-3", "spacing = 2.5e-3")
+        .replace("end_time = 50e-6", "end_time = 20e-6")
+        .replace("axis_radius = 2e-3", "axis_radius = 6e-3")
+        .replace(
+            "[effects.bond_damage]",
+            "[effects.contact]\ndistance_ratio = 0.9\nstiffness_ratio = 1.0\n\n[effects.bond_damage]",
+        );
+    assert!(
+        edited.contains("spacing = 2.5e-3")
+            && edited.contains("end_time = 20e-6")
+            && edited.contains("axis_radius = 6e-3"),
+        "the soil-blast scene changed"
+    );
+    edited
+}
+
+#[test]
+fn a_restarted_coupled_run_is_bitwise_the_uninterrupted_one() {
+    restart_is_bitwise(&small_blast(), "coupled", 23);
+}
+
 #[test]
 fn a_restart_from_another_scene_is_refused() {
     let s = scene(&block(ELASTIC, "", STEPS));

@@ -71,6 +71,8 @@ pub enum CouplingError {
     /// The zone holds the cross-species pairs only ([`InterphaseZone::build_cross`]) and the
     /// computation needs every pair.
     CrossOnly(&'static str),
+    /// A checkpoint does not hold this coupled solver's state.
+    Snapshot(neighbors::snapshot::SnapshotError),
 }
 
 impl std::fmt::Display for CouplingError {
@@ -92,6 +94,7 @@ impl std::fmt::Display for CouplingError {
                 "{what} needs every pair of the zone; it was built with the cross-species \
                  pairs only (expected InterphaseZone::build)"
             ),
+            CouplingError::Snapshot(e) => write!(f, "coupled checkpoint: {e}"),
         }
     }
 }

@@ -32,6 +32,7 @@
 use crate::interphase::{CouplingError, InterphaseZone, PairState, Species};
 use constitutive::ConstitutiveModel;
 use nalgebra::{SMatrix, SVector};
+use neighbors::snapshot::{Snapshot, expect_tag, tag};
 use neighbors::{Dim, DimOps, Real};
 use pd_core::PdSolver;
 use sph_core::gas::GasSolver;
@@ -175,6 +176,28 @@ where
             gas_kinetic: g.kinetic,
             gas_internal: g.internal,
         }
+    }
+
+    /// Appends the evolving state of both species to `out` (a checkpoint): the solid's
+    /// ([`PdSolver::save_state`], its coupling forces included) and the gas's
+    /// ([`GasSolver::save_state`], whose rates include the cross-species terms), with the
+    /// coupled time and step count. The zone is not saved: every step finds it anew.
+    pub fn save_state(&self, out: &mut Vec<u8>) {
+        tag(out, "coupled-solver v1");
+        (self.time, self.steps).save(out);
+        self.pd.save_state(out);
+        self.gas.save_state(out);
+    }
+
+    /// Restores a state written by [`CoupledSolver::save_state`] for the same scene; the
+    /// solver then continues bitwise as the one that wrote it.
+    pub fn restore_state(&mut self, input: &mut &[u8]) -> Result<(), CouplingError> {
+        expect_tag(input, "coupled-solver v1").map_err(CouplingError::Snapshot)?;
+        let (time, steps) = <(f64, u64)>::load(input).map_err(CouplingError::Snapshot)?;
+        self.pd.restore_state(input)?;
+        self.gas.restore_state(input)?;
+        (self.time, self.steps) = (time, steps);
+        Ok(())
     }
 
     /// One coupled step of `dt` (s).

@@ -34,8 +34,10 @@
 //!   gas's vote reaches the bound. A run whose gas stays below the bound takes the same steps
 //!   as with the estimate made at the start; one whose gas starts above it makes the estimate
 //!   at t = 0 as before;
-//! - checkpoints are not supported yet (the coupling forces are not part of the solid's
-//!   snapshot): `restore` refuses.
+//! - **checkpoints** hold the driver's choices (the solid's vote and bound, the last step, the
+//!   pressure control's work) and both species' states, the solid's coupling forces and
+//!   contact candidates' positions included ([`CoupledSolver::save_state`]): a restarted run
+//!   is bitwise the uninterrupted one (test).
 
 use super::eos::AnyEos;
 use super::gas::{GasMeta, GasParts, GasView, gas_parts};
@@ -616,10 +618,44 @@ where
             "static solvers for coupled scenes".into(),
         ))
     }
-    fn save(&self, _out: &mut Vec<u8>) {}
-    fn restore(&mut self, _input: &mut &[u8]) -> Result<(), RunError> {
-        Err(RunError::Unsupported(
-            "checkpoints of coupled runs (the coupling forces are not in the snapshot yet)".into(),
-        ))
+    fn save(&self, out: &mut Vec<u8>) {
+        // The driver's own choices first, so that a restarted run takes the very steps of the
+        // interrupted one: the solid's vote (NaN: not made yet), its bound (NaN: not found,
+        // +∞: the scene fixes Δt), the last step and the pressure control's work.
+        let floor = match self.vote_floor {
+            None => f64::NAN,
+            Some(None) => f64::INFINITY,
+            Some(Some(f)) => f,
+        };
+        let work = self.control.as_ref().map_or(0.0, |c| c.work);
+        for v in [self.vote.unwrap_or(f64::NAN), floor, self.last_dt, work] {
+            out.extend_from_slice(&v.to_bits().to_le_bytes());
+        }
+        self.solver.save_state(out);
+    }
+    fn restore(&mut self, input: &mut &[u8]) -> Result<(), RunError> {
+        let mut head = [0.0; 4];
+        for v in &mut head {
+            let Some((bytes, rest)) = input.split_first_chunk::<8>() else {
+                return Err(RunError::Output("checkpoint truncated".into()));
+            };
+            *v = f64::from_bits(u64::from_le_bytes(*bytes));
+            *input = rest;
+        }
+        let [vote, floor, last_dt, work] = head;
+        self.solver
+            .restore_state(input)
+            .map_err(|e| RunError::Output(e.to_string()))?;
+        self.vote = (!vote.is_nan()).then_some(vote);
+        self.vote_floor = match floor {
+            f if f.is_nan() => None,
+            f if f == f64::INFINITY => Some(None),
+            f => Some(Some(f)),
+        };
+        self.last_dt = last_dt;
+        if let Some(c) = &mut self.control {
+            c.work = work;
+        }
+        Ok(())
     }
 }

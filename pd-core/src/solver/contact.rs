@@ -15,6 +15,7 @@
 use super::PdSolver;
 use constitutive::ConstitutiveModel;
 use nalgebra::SVector;
+use neighbors::snapshot::{Snapshot, SnapshotError};
 use neighbors::{CellList, Dim, DimOps, NeighborList, NeighborSearch, Radius, Real, SearchMode};
 use rayon::prelude::*;
 
@@ -40,6 +41,58 @@ pub(crate) struct ContactState<T: Real, const D: usize> {
     pub(crate) min_distance: f64,
     /// The contact potential at the last force evaluation (J).
     pub(crate) energy: f64,
+}
+
+impl<T: Real, const D: usize> ContactState<T, D>
+where
+    Dim<D>: DimOps<D>,
+{
+    /// The candidate list of the positions `x_built` (radius plus half of it as a skin), the
+    /// same list for the same positions: a restored checkpoint rebuilds it from `x_built`.
+    pub(crate) fn rebuild_list(&mut self) {
+        let Some(c) = self.model else { return };
+        if self.x_built.is_empty() {
+            return;
+        }
+        let skin = c.radius * T::c(0.5);
+        self.list = CellList::new()
+            .find(
+                &self.x_built,
+                Radius::Uniform(c.radius + skin),
+                SearchMode::Symmetric,
+            )
+            .expect("finite positions (the guard checks them every step)");
+    }
+
+    /// Appends what evolves (the positions of the last candidate search, the search count,
+    /// the last evaluation's smallest distance and potential).
+    pub(crate) fn save(&self, out: &mut Vec<u8>) {
+        self.x_built.save(out);
+        (self.builds, (self.min_distance, self.energy)).save(out);
+    }
+
+    /// Reads what [`ContactState::save`] wrote (no model, no list: see
+    /// [`ContactState::restore`]).
+    pub(crate) fn load(input: &mut &[u8]) -> Result<Self, SnapshotError> {
+        let x_built = Vec::<SVector<T, D>>::load(input)?;
+        let (builds, (min_distance, energy)) = <(u64, (f64, f64))>::load(input)?;
+        Ok(Self {
+            model: None,
+            list: NeighborList::default(),
+            x_built,
+            builds,
+            min_distance,
+            energy,
+        })
+    }
+
+    /// Takes the evolving part of `saved` (from [`ContactState::load`]), keeps the model the
+    /// scene set, and rebuilds the candidate list from the saved positions.
+    pub(crate) fn restore(&mut self, saved: Self) {
+        (self.x_built, self.builds) = (saved.x_built, saved.builds);
+        (self.min_distance, self.energy) = (saved.min_distance, saved.energy);
+        self.rebuild_list();
+    }
 }
 
 impl<T: Real, const D: usize, M: ConstitutiveModel<T, D>> PdSolver<T, D, M>
@@ -88,11 +141,8 @@ where
                 .zip(self.contact.x_built.par_iter())
                 .any(|(a, b)| (a - b).norm() > skin * T::c(0.5));
         if stale {
-            let mut search = CellList::new();
-            self.contact.list = search
-                .find(&x, Radius::Uniform(c.radius + skin), SearchMode::Symmetric)
-                .expect("finite positions (the guard checks them every step)");
             self.contact.x_built = x.clone();
+            self.contact.rebuild_list();
             self.contact.builds += 1;
         }
         let k = self.model.elasticity().bulk();

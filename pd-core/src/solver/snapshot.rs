@@ -4,9 +4,11 @@
 //! constraints, loads, walls) is rebuilt from the scene and not saved. A restored solver
 //! continues bitwise identically to one that never stopped.
 
+use super::contact::ContactState;
 use super::{Energies, PdSolver};
 use crate::PdError;
 use constitutive::ConstitutiveModel;
+use nalgebra::SVector;
 use neighbors::snapshot::{Snapshot, SnapshotError, expect_len, expect_tag, tag};
 use neighbors::{Dim, DimOps, Real};
 
@@ -60,7 +62,8 @@ where
     Dim<D>: DimOps<D>,
 {
     fn section(&self) -> String {
-        format!("pd-solver {} {D}D {}", T::NAME, self.model.name())
+        // v2: the coupling forces and the contact stage's state are part of it.
+        format!("pd-solver v2 {} {D}D {}", T::NAME, self.model.name())
     }
 
     /// Appends the evolving state to `out` (see the module documentation).
@@ -92,6 +95,9 @@ where
         self.shape.inv_trace.save(out);
         self.shape.moment.save(out);
         self.shape.supported.save(out);
+        self.coupling_force.save(out);
+        self.coupling_force_old.save(out);
+        self.contact.save(out);
     }
 
     /// Restores a state written by [`PdSolver::save_state`] for the same scene (same particles,
@@ -146,6 +152,21 @@ where
         let inv_trace = same(input, "1/tr K", self.shape.inv_trace.len()).map_err(err)?;
         let moment = same(input, "moments", self.shape.moment.len()).map_err(err)?;
         let supported = same(input, "support flags", self.shape.supported.len()).map_err(err)?;
+        // Empty when uncoupled, one per particle once a coupled solver has added forces.
+        let coupling_force = Vec::<SVector<T, D>>::load(input).map_err(err)?;
+        let coupling_force_old = Vec::<SVector<T, D>>::load(input).map_err(err)?;
+        for (v, what) in [
+            (&coupling_force, "coupling forces"),
+            (&coupling_force_old, "coupling forces (old)"),
+        ] {
+            if !v.is_empty() && v.len() != self.n {
+                return Err(err(SnapshotError::Mismatch {
+                    expected: format!("0 or {} values of {what}", self.n),
+                    found: v.len().to_string(),
+                }));
+            }
+        }
+        let contact = ContactState::load(input).map_err(err)?;
         // Everything read: commit.
         (self.time, self.steps) = (time, steps);
         (self.u, self.v, self.a, self.grad_u, self.states) = (u, v, a, grad_u, states);
@@ -159,6 +180,8 @@ where
         self.shape.inv_trace = inv_trace;
         self.shape.moment = moment;
         self.shape.supported = supported;
+        (self.coupling_force, self.coupling_force_old) = (coupling_force, coupling_force_old);
+        self.contact.restore(contact);
         Ok(())
     }
 }
