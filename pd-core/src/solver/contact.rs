@@ -7,10 +7,17 @@
 //! c the bond-based micromodulus 18 K/(π δ⁴) times a factor. It derives from the pair potential
 //! ½ (c/δ) (r_c − r)² V_A V_B (δ the pair's mean horizon), so it conserves energy, which the
 //! budget tracks ([`Energies::contact`](super::Energies)); the pair forces are antisymmetric, so
-//! linear momentum is conserved. Candidates come from a cell list over the current positions
-//! within r_c plus a skin of r_c/2, rebuilt when a particle has moved a quarter of r_c since the
-//! last build. The stable-step estimate does not include the contact springs (with the default
-//! factor they are about as stiff as one bond of the body).
+//! linear momentum is conserved. Candidates come from a cell list over the positions of the last
+//! search within r_c plus a skin of r_c/2: a pair of particles that have both moved less than
+//! half the skin since then and are now closer than r_c is in it. Particles that have moved
+//! further ("fast": in a blast, the few ejecta that outrun the skin every step) find their
+//! partners anew each step in a grid of the searched positions (slow partners) and in one of the
+//! fast particles' current positions; the list is searched again only when more than 1/32 of the
+//! particles are fast. The pairs closer than r_c are the same as a new search of every step
+//! would find; the fast particles' pair forces are added after the list's, in ascending order of
+//! (fast particle, partner), so the sums do not depend on the thread count. The stable-step
+//! estimate does not include the contact springs (with the default factor they are about as
+//! stiff as one bond of the body).
 
 use super::PdSolver;
 use constitutive::ConstitutiveModel;
@@ -35,6 +42,9 @@ pub(crate) struct ContactState<T: Real, const D: usize> {
     pub(crate) model: Option<Contact<T>>,
     list: NeighborList,
     x_built: Vec<SVector<T, D>>,
+    /// The positions of the last search binned for point queries (cells of r_c plus the
+    /// skin), made when a fast particle first needs it after a search.
+    built_grid: Option<PointGrid<D>>,
     pub(crate) builds: u64,
     /// Smallest distance of a non-bonded pair within the search radius at the last force
     /// evaluation (m); +∞ if there is none.
@@ -50,6 +60,7 @@ where
     /// The candidate list of the positions `x_built` (radius plus half of it as a skin), the
     /// same list for the same positions: a restored checkpoint rebuilds it from `x_built`.
     pub(crate) fn rebuild_list(&mut self) {
+        self.built_grid = None;
         let Some(c) = self.model else { return };
         if self.x_built.is_empty() {
             return;
@@ -80,6 +91,7 @@ where
             model: None,
             list: NeighborList::default(),
             x_built,
+            built_grid: None,
             builds,
             min_distance,
             energy,
@@ -136,14 +148,32 @@ where
             .map(|(x, u)| x + u)
             .collect();
         let skin = c.radius * T::c(0.5);
-        let stale = self.contact.x_built.len() != n
-            || x.par_iter()
-                .zip(self.contact.x_built.par_iter())
-                .any(|(a, b)| (a - b).norm() > skin * T::c(0.5));
-        if stale {
+        let half_skin = skin * T::c(0.5);
+        let mut fast: Vec<u32> = if self.contact.x_built.len() == n {
+            (0..n as u32)
+                .into_par_iter()
+                .filter(|&i| (x[i as usize] - self.contact.x_built[i as usize]).norm() > half_skin)
+                .collect()
+        } else {
+            Vec::new()
+        };
+        if self.contact.x_built.len() != n || fast.len() * FULL_SEARCH_FRACTION > n {
             self.contact.x_built = x.clone();
             self.contact.rebuild_list();
             self.contact.builds += 1;
+            fast.clear();
+        }
+        let reach = (c.radius + skin).to_f64();
+        if !fast.is_empty() && self.contact.built_grid.is_none() {
+            let built = &self.contact.x_built;
+            self.contact.built_grid = Some(PointGrid::build(
+                reach,
+                (0..n as u32).map(|i| (i, built[i as usize])),
+            ));
+        }
+        let mut is_fast = vec![false; n];
+        for &i in &fast {
+            is_fast[i as usize] = true;
         }
         let k = self.model.elasticity().bulk();
         let pi = T::c(std::f64::consts::PI);
@@ -160,28 +190,40 @@ where
             row.binary_search(&(b as u32))
                 .is_ok_and(|k| bonds.w_own[start + k] > T::zero())
         };
-        let (forces, stats): (Vec<SVector<T, D>>, Vec<(f64, f64)>) = (0..n)
+        // The pair's force density on a is d s V_b with s = (c/δ) gap / r; its potential is
+        // ½ (c/δ) gap² V_A V_B. None beyond r_c.
+        let pair = |a: usize, b: usize, r: T| {
+            if r >= c.radius || r <= T::zero() {
+                return None;
+            }
+            let delta = T::c(0.5) * (horizon[a] + horizon[b]);
+            let micro = c.stiffness_factor * T::c(18.0) * k / (pi * delta.powi(4));
+            let gap = c.radius - r;
+            let potential = 0.5 * (micro * gap * gap / delta * vol[a] * vol[b]).to_f64();
+            Some((micro * gap / (delta * r), potential))
+        };
+        // The list's pairs of particles that are not fast.
+        let (forces, mut stats): (Vec<SVector<T, D>>, Vec<(f64, f64)>) = (0..n)
             .into_par_iter()
             .map(|a| {
                 let mut f = SVector::<T, D>::zeros();
                 let (mut r_min, mut energy) = (f64::INFINITY, 0.0);
+                if is_fast[a] {
+                    return (f, (r_min, energy));
+                }
                 for &b in list.neighbors(a) {
                     let b = b as usize;
-                    if bonded(a, b) {
+                    if is_fast[b] || bonded(a, b) {
                         continue;
                     }
                     let d = x[a] - x[b];
                     let r = d.norm();
                     r_min = r_min.min(r.to_f64());
-                    if r >= c.radius || r <= T::zero() {
-                        continue;
+                    if let Some((s, potential)) = pair(a, b, r) {
+                        f += d * (s * vol[b]);
+                        // Half the pair's potential on each end.
+                        energy += 0.5 * potential;
                     }
-                    let delta = T::c(0.5) * (horizon[a] + horizon[b]);
-                    let micro = c.stiffness_factor * T::c(18.0) * k / (pi * delta.powi(4));
-                    let gap = c.radius - r;
-                    f += d * (micro * gap / (delta * r) * vol[b]);
-                    // Half the pair's potential, ½ (c/δ) gap² V_A V_B, on each end.
-                    energy += 0.25 * (micro * gap * gap / delta * vol[a] * vol[b]).to_f64();
                 }
                 (f, (r_min, energy))
             })
@@ -189,7 +231,215 @@ where
         for (fa, f) in self.force[..n].iter_mut().zip(&forces) {
             *fa += f;
         }
+        if !fast.is_empty() {
+            // Each fast particle's partners: slow ones from the searched positions (they have
+            // moved less than half the skin since), fast ones (of higher index, so that each
+            // pair comes once) from their current positions.
+            let fast_grid = PointGrid::build(reach, fast.iter().map(|&i| (i, x[i as usize])));
+            let built_grid = self.contact.built_grid.as_ref().expect("made above");
+            let partners: Vec<Vec<(u32, SVector<T, D>, f64)>> = fast
+                .par_iter()
+                .map(|&f| {
+                    let a = f as usize;
+                    let mut found = Vec::new();
+                    let mut take = |b: u32| {
+                        let bu = b as usize;
+                        let d = x[a] - x[bu];
+                        let r = d.norm();
+                        if r.to_f64() < reach && !bonded(a, bu) {
+                            found.push((b, d, r.to_f64()));
+                        }
+                    };
+                    built_grid.around(&x[a], |b| {
+                        if !is_fast[b as usize] {
+                            take(b)
+                        }
+                    });
+                    fast_grid.around(&x[a], |b| {
+                        if b > f {
+                            take(b)
+                        }
+                    });
+                    found.sort_unstable_by_key(|p| p.0);
+                    found
+                })
+                .collect();
+            let mut r_min = f64::INFINITY;
+            let mut energy = 0.0;
+            for (&f, row) in fast.iter().zip(&partners) {
+                let a = f as usize;
+                for &(b, d, r) in row {
+                    let b = b as usize;
+                    r_min = r_min.min(r);
+                    if let Some((s, potential)) = pair(a, b, T::c(r)) {
+                        self.force[a] += d * (s * vol[b]);
+                        self.force[b] -= d * (s * vol[a]);
+                        energy += potential;
+                    }
+                }
+            }
+            stats.push((r_min, energy));
+        }
         self.contact.min_distance = stats.iter().map(|s| s.0).fold(f64::INFINITY, f64::min);
         self.contact.energy = stats.iter().map(|s| s.1).sum();
+    }
+}
+
+/// The list is searched again when more than 1/`FULL_SEARCH_FRACTION` of the particles have
+/// moved past half the skin: below it the fast particles' point queries are cheaper than a new
+/// search of every particle.
+const FULL_SEARCH_FRACTION: usize = 32;
+
+/// Points binned in cubic cells, sorted by (cell, index), for the query "every point in the 3^D
+/// cells around p": with cells at least as large as the query radius, a superset of the points
+/// within it. Deterministic: the order of a cell's points is their index order.
+#[derive(Clone, Debug)]
+struct PointGrid<const D: usize> {
+    cell: f64,
+    entries: Vec<([i64; D], u32)>,
+}
+
+impl<const D: usize> PointGrid<D> {
+    fn build<T: Real>(cell: f64, points: impl Iterator<Item = (u32, SVector<T, D>)>) -> Self {
+        let mut entries: Vec<([i64; D], u32)> =
+            points.map(|(i, p)| (Self::key(cell, &p), i)).collect();
+        entries.par_sort_unstable();
+        Self { cell, entries }
+    }
+
+    fn key<T: Real>(cell: f64, p: &SVector<T, D>) -> [i64; D] {
+        // Saturating casts: a non-finite position lands in an extreme cell (the guard stops
+        // such a run anyway).
+        std::array::from_fn(|k| (p[k].to_f64() / cell).floor() as i64)
+    }
+
+    /// Calls `visit` for every point in the 3^D cells around `p`; the three cells along the
+    /// last axis are one sorted run.
+    fn around<T: Real>(&self, p: &SVector<T, D>, mut visit: impl FnMut(u32)) {
+        let centre = Self::key(self.cell, p);
+        for m in 0..3usize.pow(D as u32 - 1) {
+            let mut lo = centre;
+            let mut r = m;
+            for k in lo.iter_mut().take(D - 1) {
+                *k = k.saturating_add((r % 3) as i64 - 1);
+                r /= 3;
+            }
+            let mut hi = lo;
+            lo[D - 1] = centre[D - 1].saturating_sub(1);
+            hi[D - 1] = centre[D - 1].saturating_add(1);
+            let start = self.entries.partition_point(|e| e.0 < lo);
+            for e in &self.entries[start..] {
+                if e.0 > hi {
+                    break;
+                }
+                visit(e.1);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Body, Bonds, Conical, Options};
+    use constitutive::LinearElastic;
+
+    /// Two unbonded 12 × 12 blocks pressed into each other, a few particles of one thrown far
+    /// into the other: the contact forces of the fast-particle path (no new search) equal the
+    /// brute-force sum over every unbonded pair closer than r_c, to round-off.
+    #[test]
+    fn the_fast_particles_path_finds_every_pair_a_full_search_would() {
+        let dx = 0.01;
+        let mut pts = Vec::new();
+        for x0 in [0.0, 16.0 * dx] {
+            for i in 0..12 {
+                for j in 0..12 {
+                    pts.push(SVector::<f64, 2>::new(
+                        x0 + (i as f64 + 0.5) * dx,
+                        (j as f64 + 0.5) * dx,
+                    ));
+                }
+            }
+        }
+        let n = pts.len();
+        let body = Body::new(pts, vec![dx * dx; n], vec![1800.0; n], vec![3.015 * dx; n]).unwrap();
+        let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+        let model = LinearElastic::new(1e8, 0.25).unwrap();
+        let mut s = PdSolver::new(body, bonds, model, Options::bare(2)).unwrap();
+        let radius = 0.9 * dx;
+        s.set_contact(Some(Contact {
+            radius,
+            stiffness_factor: 1.0,
+        }));
+        // A deterministic scatter of a fraction of Δ, the second block shifted into the first.
+        let jitter = |a: usize, k: usize| {
+            let h = (a as u64 * 2654435761 + k as u64 * 40503) % 1000;
+            (h as f64 / 1000.0 - 0.5) * 0.06 * dx
+        };
+        let place = |s: &mut PdSolver<f64, 2, LinearElastic<f64>>, thrown: f64| {
+            for a in 0..n {
+                let shift = if a >= 144 { -4.35 * dx } else { 0.0 };
+                s.u[a] = SVector::<f64, 2>::new(shift + jitter(a, 0), jitter(a, 1));
+            }
+            // Three particles of the second block thrown 5 Δ into the first (fast).
+            for (a, dy) in [(150usize, 0.0), (151, 0.3), (200, -0.2)] {
+                s.u[a] += SVector::<f64, 2>::new(-thrown * dx, dy * dx);
+            }
+        };
+        place(&mut s, 0.0);
+        for f in &mut s.force {
+            *f = SVector::zeros();
+        }
+        s.contact_forces();
+        let searches = s.contact.builds;
+        place(&mut s, 5.0);
+        for f in &mut s.force {
+            *f = SVector::zeros();
+        }
+        s.contact_forces();
+        assert_eq!(
+            s.contact.builds, searches,
+            "the fast path, not a new search"
+        );
+
+        let x: Vec<SVector<f64, 2>> = (0..n).map(|a| s.body.reference[a] + s.u[a]).collect();
+        let bonded = |a: usize, b: usize| {
+            let (lo, hi) = (s.bonds.list.offsets()[a], s.bonds.list.offsets()[a + 1]);
+            s.bonds.list.indices()[lo..hi].contains(&(b as u32))
+        };
+        let k = s.model.elasticity().bulk();
+        let delta = 3.015 * dx;
+        let micro = 18.0 * k / (std::f64::consts::PI * delta.powi(4));
+        let mut reference = vec![SVector::<f64, 2>::zeros(); n];
+        let (mut energy, mut pairs_of_fast) = (0.0, 0);
+        for a in 0..n {
+            for b in 0..n {
+                let d = x[a] - x[b];
+                let r = d.norm();
+                if a == b || r >= radius || bonded(a, b) {
+                    continue;
+                }
+                let gap = radius - r;
+                reference[a] += d * (micro * gap / (delta * r) * dx * dx);
+                energy += 0.25 * micro * gap * gap / delta * dx.powi(4);
+                pairs_of_fast += [150, 151, 200].contains(&a) as usize;
+            }
+        }
+        assert!(pairs_of_fast >= 3, "the thrown particles are in contact");
+        let scale = reference.iter().map(|f| f.norm()).fold(0.0, f64::max);
+        for a in 0..n {
+            let err = (s.force[a] - reference[a]).norm();
+            assert!(
+                err <= 1e-12 * scale,
+                "particle {a}: {:?} against {:?}",
+                s.force[a],
+                reference[a]
+            );
+        }
+        assert!(
+            (s.contact.energy - energy).abs() <= 1e-12 * energy,
+            "{} against {energy}",
+            s.contact.energy
+        );
     }
 }
