@@ -670,12 +670,29 @@ pub fn validate(scene: &SceneFile, source: &SceneSource) -> Findings {
                 time_function,
                 ..
             } => {
-                if let Err(what) = bc.condition.components(d) {
-                    v.f.expected(
+                match bc.condition.components(d) {
+                    Err(what) => v.f.expected(
                         format!("{p}.condition.velocity.components"),
                         what,
                         "a non-empty list of distinct axis names such as [\"z\"] or [\"x\", \"y\"]",
-                    );
+                    ),
+                    Ok(mask) => {
+                        // A velocity on a component left free would be dropped without a word.
+                        let dropped: Vec<usize> = (0..d.min(velocity.len()).min(3))
+                            .filter(|&k| !mask[k] && velocity[k] != 0.0)
+                            .collect();
+                        if let Some(&k) = dropped.first() {
+                            v.f.expected(
+                                format!("{p}.condition.velocity.velocity"),
+                                format!(
+                                    "component {:?} of the velocity is {} but not in `components`",
+                                    ["x", "y", "z"][k],
+                                    velocity[k]
+                                ),
+                                "zero on the components left free, or the component listed",
+                            );
+                        }
+                    }
                 }
                 v.vector(
                     &format!("{p}.condition.velocity.velocity"),

@@ -171,10 +171,15 @@ where
                 (0..n as u32).map(|i| (i, built[i as usize])),
             ));
         }
-        let mut is_fast = vec![false; n];
-        for &i in &fast {
-            is_fast[i as usize] = true;
+        // Marks (made only when there are fast particles).
+        let mut is_fast = Vec::new();
+        if !fast.is_empty() {
+            is_fast = vec![false; n];
+            for &i in &fast {
+                is_fast[i as usize] = true;
+            }
         }
+        let fast_at = |i: usize| is_fast.get(i).copied().unwrap_or(false);
         let k = self.model.elasticity().bulk();
         let pi = T::c(std::f64::consts::PI);
         let bonds = &self.bonds;
@@ -183,13 +188,18 @@ where
         // A family row is sorted ascending (the neighbour search's contract), so whether a
         // and b share an intact bond is a binary search, not a scan of a's ~100 bonds for
         // each of its contact candidates.
-        let bonded = |a: usize, b: usize| {
+        let bond_of = |a: usize, b: usize| {
             let start = bonds.list.offsets()[a];
             let row = &bonds.list.indices()[start..bonds.list.offsets()[a + 1]];
             debug_assert!(row.windows(2).all(|w| w[0] < w[1]));
             row.binary_search(&(b as u32))
                 .is_ok_and(|k| bonds.w_own[start + k] > T::zero())
         };
+        // A pair is bonded when either end holds the other by an intact bond (the two differ
+        // only where horizons differ): one test for both ends, so the pair's contact forces are
+        // equal and opposite in both paths below. The second look is made only for pairs the
+        // first finds unbonded, which are few.
+        let bonded = |a: usize, b: usize| bond_of(a, b) || bond_of(b, a);
         // The pair's force density on a is d s V_b with s = (c/δ) gap / r; its potential is
         // ½ (c/δ) gap² V_A V_B. None beyond r_c.
         let pair = |a: usize, b: usize, r: T| {
@@ -208,12 +218,12 @@ where
             .map(|a| {
                 let mut f = SVector::<T, D>::zeros();
                 let (mut r_min, mut energy) = (f64::INFINITY, 0.0);
-                if is_fast[a] {
+                if fast_at(a) {
                     return (f, (r_min, energy));
                 }
                 for &b in list.neighbors(a) {
                     let b = b as usize;
-                    if is_fast[b] || bonded(a, b) {
+                    if fast_at(b) || bonded(a, b) {
                         continue;
                     }
                     let d = x[a] - x[b];
@@ -251,7 +261,7 @@ where
                         }
                     };
                     built_grid.around(&x[a], |b| {
-                        if !is_fast[b as usize] {
+                        if !fast_at(b as usize) {
                             take(b)
                         }
                     });
