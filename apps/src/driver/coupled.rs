@@ -47,6 +47,7 @@ use crate::pd_build::{BuildError, PdCase, PdJob, run_pd, to_time_function};
 use constitutive::ConstitutiveModel;
 use coupling::CoupledSolver;
 use nalgebra::{SMatrix, SVector};
+use neighbors::snapshot::Snapshot;
 use neighbors::{Dim, DimOps, Real};
 use pd_core::{PdSolver, TimeFunction};
 use pdsph_io::scene::model::{self as sm, Field, Quantity};
@@ -620,39 +621,21 @@ where
     }
     fn save(&self, out: &mut Vec<u8>) {
         // The driver's own choices first, so that a restarted run takes the very steps of the
-        // interrupted one: the solid's vote (NaN: not made yet), its bound (NaN: not found,
-        // +∞: the scene fixes Δt), the last step and the pressure control's work.
-        let floor = match self.vote_floor {
-            None => f64::NAN,
-            Some(None) => f64::INFINITY,
-            Some(Some(f)) => f,
-        };
+        // interrupted one: the solid's vote and its bound (each `None` until found), the last
+        // step and the pressure control's work.
         let work = self.control.as_ref().map_or(0.0, |c| c.work);
-        for v in [self.vote.unwrap_or(f64::NAN), floor, self.last_dt, work] {
-            out.extend_from_slice(&v.to_bits().to_le_bytes());
-        }
+        ((self.vote, self.vote_floor), (self.last_dt, work)).save(out);
         self.solver.save_state(out);
     }
     fn restore(&mut self, input: &mut &[u8]) -> Result<(), RunError> {
-        let mut head = [0.0; 4];
-        for v in &mut head {
-            let Some((bytes, rest)) = input.split_first_chunk::<8>() else {
-                return Err(RunError::Output("checkpoint truncated".into()));
-            };
-            *v = f64::from_bits(u64::from_le_bytes(*bytes));
-            *input = rest;
-        }
-        let [vote, floor, last_dt, work] = head;
+        let err = |e: String| RunError::Output(format!("checkpoint: {e}"));
+        let ((vote, vote_floor), (last_dt, work)) =
+            <((Option<f64>, Option<Option<f64>>), (f64, f64))>::load(input)
+                .map_err(|e| err(e.to_string()))?;
         self.solver
             .restore_state(input)
-            .map_err(|e| RunError::Output(e.to_string()))?;
-        self.vote = (!vote.is_nan()).then_some(vote);
-        self.vote_floor = match floor {
-            f if f.is_nan() => None,
-            f if f == f64::INFINITY => Some(None),
-            f => Some(Some(f)),
-        };
-        self.last_dt = last_dt;
+            .map_err(|e| err(e.to_string()))?;
+        (self.vote, self.vote_floor, self.last_dt) = (vote, vote_floor, last_dt);
         if let Some(c) = &mut self.control {
             c.work = work;
         }
