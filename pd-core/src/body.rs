@@ -587,6 +587,27 @@ pub fn gradient<T: Real, const D: usize>(
     field: &[SVector<T, D>],
     out: &mut [SMatrix<T, D, D>],
 ) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::available()
+        && let (Some(bonds), Some(shape), Some(field), Some(out)) = (
+            crate::simd::same::<_, Bonds<f64, 3>>(bonds),
+            crate::simd::same::<_, ShapeTensors<f64, 3>>(shape),
+            crate::simd::same_slice::<_, nalgebra::Vector3<f64>>(field),
+            crate::simd::same_slice_mut::<_, nalgebra::Matrix3<f64>>(out),
+        )
+    {
+        return gradient_avx2::run(bonds, shape, field, out);
+    }
+    gradient_portable(bonds, shape, field, out);
+}
+
+/// The portable build of [`gradient`].
+fn gradient_portable<T: Real, const D: usize>(
+    bonds: &Bonds<T, D>,
+    shape: &ShapeTensors<T, D>,
+    field: &[SVector<T, D>],
+    out: &mut [SMatrix<T, D, D>],
+) {
     let offsets = bonds.list.offsets();
     let indices = bonds.list.indices();
     out[..bonds.particles()]
@@ -611,6 +632,60 @@ pub fn gradient<T: Real, const D: usize>(
         });
 }
 
+/// The AVX2 build of [`gradient`] for f64 in 3D (see `crate::simd`): the columns of N =
+/// Σ_B (f_B − f_A) ω V ⊗ ξ as four-lane vectors, each entry the same product and sum as the
+/// portable build's, so the result is bitwise the same (test
+/// `the_avx2_gradient_equals_the_portable_one`).
+#[cfg(target_arch = "x86_64")]
+mod gradient_avx2 {
+    use super::{Bonds, ShapeTensors};
+    use crate::simd::avx2::{lanes3, load3, splat};
+    use nalgebra::{Matrix3, Vector3};
+    use rayon::prelude::*;
+    use std::arch::x86_64::*;
+
+    pub(super) fn run(
+        bonds: &Bonds<f64, 3>,
+        shape: &ShapeTensors<f64, 3>,
+        field: &[Vector3<f64>],
+        out: &mut [Matrix3<f64>],
+    ) {
+        out[..bonds.particles()]
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(a, g)| {
+                *g = if shape.supported[a] {
+                    // SAFETY: only called when `crate::simd::available()` found AVX2.
+                    unsafe { first_moment(bonds, field, a) * shape.k_inv[a] }
+                } else {
+                    Matrix3::zeros()
+                };
+            });
+    }
+
+    /// N_A = Σ_B ((f_B − f_A) ω V) ⊗ ξ, column j += (f_B − f_A) ω V ξ_j.
+    #[target_feature(enable = "avx2")]
+    fn first_moment(bonds: &Bonds<f64, 3>, field: &[Vector3<f64>], a: usize) -> Matrix3<f64> {
+        let (offsets, indices) = (bonds.list.offsets(), bonds.list.indices());
+        let (xa, fa) = (load3(&bonds.points[a]), load3(&field[a]));
+        let mut n = [_mm256_setzero_pd(); 3];
+        let bonds_of_a = offsets[a]..offsets[a + 1];
+        for (&b, &w) in indices[bonds_of_a.clone()]
+            .iter()
+            .zip(&bonds.w_own[bonds_of_a])
+        {
+            let b = b as usize;
+            let df = _mm256_mul_pd(_mm256_sub_pd(load3(&field[b]), fa), _mm256_set1_pd(w));
+            let xi = _mm256_sub_pd(load3(&bonds.points[b]), xa);
+            n[0] = _mm256_add_pd(n[0], _mm256_mul_pd(df, splat::<0x00>(xi)));
+            n[1] = _mm256_add_pd(n[1], _mm256_mul_pd(df, splat::<0x55>(xi)));
+            n[2] = _mm256_add_pd(n[2], _mm256_mul_pd(df, splat::<0xAA>(xi)));
+        }
+        let c = [lanes3(n[0]), lanes3(n[1]), lanes3(n[2])];
+        Matrix3::from_fn(|i, j| c[j][i])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -622,6 +697,36 @@ mod tests {
         let x = lattice::cell_centred::<f64, 3>([n, n, n], 0.1, [0.0; 3]);
         let m = x.len();
         Body::new(x, vec![1e-3; m], vec![2000.0; m], vec![0.3015; m]).unwrap()
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx2_gradient_equals_the_portable_one() {
+        if !crate::simd::available() {
+            eprintln!("no AVX2 on this machine: only the portable build runs");
+            return;
+        }
+        // A block and a rough field: both builds, bit for bit.
+        let body = block(7);
+        let bonds = Bonds::build(&body, &Constant, &mut CellList::new()).unwrap();
+        let shape = ShapeTensors::compute(&bonds, &ShapeRule::new(3));
+        let rough = |i: usize, k: usize| ((i * 7919 + k * 104_729) % 1000) as f64 * 1e-3 - 0.5;
+        let u: Vec<Vector3<f64>> = (0..body.len())
+            .map(|i| Vector3::from_fn(|k, _| rough(i, k) * 1e-3))
+            .collect();
+        let mut portable = vec![Matrix3::zeros(); body.len()];
+        let mut fast = portable.clone();
+        gradient_portable(&bonds, &shape, &u, &mut portable);
+        gradient_avx2::run(&bonds, &shape, &u, &mut fast);
+        for (a, (p, f)) in portable.iter().zip(&fast).enumerate() {
+            assert!(
+                p.iter()
+                    .zip(f.iter())
+                    .all(|(x, y)| x.to_bits() == y.to_bits()),
+                "{a}: {p} {f}"
+            );
+        }
+        assert!(portable.iter().any(|g| g.norm() > 0.0));
     }
 
     #[test]

@@ -26,6 +26,7 @@ mod error;
 mod influence;
 pub mod loads;
 mod shape;
+mod simd;
 pub mod solver;
 mod stiffness;
 

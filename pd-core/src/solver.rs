@@ -20,7 +20,9 @@
 
 use crate::loads::{Constraint, Load, RigidCylinder, RigidWall};
 use crate::{Body, Bonds, PdError, ShapeRule, ShapeTensors, gradient};
+use bond_loop::BondLoop;
 use constitutive::{ConstitutiveModel, StepKinematics};
+use lanes::Lanes;
 use nalgebra::{Matrix3, SMatrix, SVector};
 use neighbors::{Dim, DimOps, Real};
 use rayon::prelude::*;
@@ -1270,31 +1272,49 @@ pub(crate) struct Fields<'a, T: Real, const D: usize> {
 }
 
 /// What the force pass reads of a neighbour, packed in one record so that visiting a bond
-/// touches two or three cache lines and one bounds check instead of eight arrays.
+/// touches a few cache lines and one bounds check instead of eight arrays. The vectors and the
+/// columns of P K⁻¹ are padded to four lanes so that each is one packed load and one packed
+/// operation (the record is aligned to a cache line so that no lane group straddles two).
 #[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
 pub(crate) struct Neighbour<T: Real, const D: usize> {
-    x: SVector<T, D>,
-    u: SVector<T, D>,
-    v: SVector<T, D>,
-    pk: SMatrix<T, D, D>,
-    rho: T,
-    /// ½ α c, the particle's share of α c̄ in Eq. (11).
-    half_alpha_c: T,
-    inv_m: T,
-    delta: T,
+    x: Lanes<T>,
+    u: Lanes<T>,
+    v: Lanes<T>,
+    /// The columns of P K⁻¹.
+    pk: [Lanes<T>; D],
+    /// ρ, ½ α c (the particle's share of α c̄ in Eq. 11), 1/m and δ, in one group of lanes
+    /// so that the AVX2 build can load four bonds' and transpose them.
+    s: Lanes<T>,
+}
+
+impl<T: Real, const D: usize> Neighbour<T, D> {
+    #[inline(always)]
+    fn rho(&self) -> T {
+        self.s.0[0]
+    }
+    #[inline(always)]
+    fn half_alpha_c(&self) -> T {
+        self.s.0[1]
+    }
+    #[inline(always)]
+    fn inv_m(&self) -> T {
+        self.s.0[2]
+    }
+    #[inline(always)]
+    fn delta(&self) -> T {
+        self.s.0[3]
+    }
 }
 
 impl<T: Real, const D: usize> Default for Neighbour<T, D> {
     fn default() -> Self {
         Self {
-            x: SVector::zeros(),
-            u: SVector::zeros(),
-            v: SVector::zeros(),
-            pk: SMatrix::zeros(),
-            rho: T::zero(),
-            half_alpha_c: T::zero(),
-            inv_m: T::zero(),
-            delta: T::zero(),
+            x: Lanes::zero(),
+            u: Lanes::zero(),
+            v: Lanes::zero(),
+            pk: [Lanes::zero(); D],
+            s: Lanes::zero(),
         }
     }
 }
@@ -1309,130 +1329,63 @@ impl<T: Real, const D: usize> ForceContext<'_, T, D> {
         energy: &mut [(T, T)],
         records: &mut Vec<Neighbour<T, D>>,
     ) {
+        self.fill_records(fields, records);
+        let bonds_loop = self.bond_loop(fields, records);
+        let var = self.bonds.w_other.is_some();
+        let l = &bonds_loop;
+        match (self.viscosity.is_some(), self.g_stab > T::zero(), var) {
+            (false, false, false) => l.run::<false, false, false>(force, energy),
+            (true, false, false) => l.run::<true, false, false>(force, energy),
+            (false, true, false) => l.run::<false, true, false>(force, energy),
+            (true, true, false) => l.run::<true, true, false>(force, energy),
+            (false, false, true) => l.run::<false, false, true>(force, energy),
+            (true, false, true) => l.run::<true, false, true>(force, energy),
+            (false, true, true) => l.run::<false, true, true>(force, energy),
+            (true, true, true) => l.run::<true, true, true>(force, energy),
+        }
+    }
+
+    /// The neighbour records of every particle, images included.
+    fn fill_records(&self, fields: &Fields<'_, T, D>, records: &mut Vec<Neighbour<T, D>>) {
+        const { assert!(D <= 4, "the force pass packs vectors in four lanes") };
         let ne = self.bonds.extended_len();
         records.resize(ne, Neighbour::default());
         let (bonds, shape) = (self.bonds, self.shape);
         let half_alpha = T::c(0.5) * self.viscosity.map_or(T::zero(), |v| v.alpha);
         records.par_iter_mut().enumerate().for_each(|(b, r)| {
             *r = Neighbour {
-                x: bonds.points[b],
-                u: fields.u[b],
-                v: fields.v[b],
-                pk: fields.pk[b],
-                rho: fields.rho[b],
-                half_alpha_c: half_alpha * self.sound_speed[b],
-                inv_m: shape.inv_trace[b],
-                delta: self.horizon[b],
+                x: Lanes::from_vector(&bonds.points[b]),
+                u: Lanes::from_vector(&fields.u[b]),
+                v: Lanes::from_vector(&fields.v[b]),
+                pk: std::array::from_fn(|j| Lanes::column(&fields.pk[b], j)),
+                s: Lanes([
+                    fields.rho[b],
+                    half_alpha * self.sound_speed[b],
+                    shape.inv_trace[b],
+                    self.horizon[b],
+                ]),
             };
         });
-        let var = self.bonds.w_other.is_some();
-        let r: &[Neighbour<T, D>] = records;
-        match (self.viscosity.is_some(), self.g_stab > T::zero(), var) {
-            (false, false, false) => self.run_with::<false, false, false>(fields, r, force, energy),
-            (true, false, false) => self.run_with::<true, false, false>(fields, r, force, energy),
-            (false, true, false) => self.run_with::<false, true, false>(fields, r, force, energy),
-            (true, true, false) => self.run_with::<true, true, false>(fields, r, force, energy),
-            (false, false, true) => self.run_with::<false, false, true>(fields, r, force, energy),
-            (true, false, true) => self.run_with::<true, false, true>(fields, r, force, energy),
-            (false, true, true) => self.run_with::<false, true, true>(fields, r, force, energy),
-            (true, true, true) => self.run_with::<true, true, true>(fields, r, force, energy),
-        }
     }
 
-    /// `VISC` and `STAB` select the optional terms at compile time, so the bond loop carries no
-    /// branch for an effect that is off; `VAR` is true when horizons differ (two weights per
-    /// bond).
-    fn run_with<const VISC: bool, const STAB: bool, const VAR: bool>(
-        &self,
-        fields: &Fields<'_, T, D>,
-        records: &[Neighbour<T, D>],
-        force: &mut [SVector<T, D>],
-        energy: &mut [(T, T)],
-    ) {
-        let (bonds, shape) = (self.bonds, self.shape);
-        let grad_u = fields.grad_u;
-        let visc = self.viscosity.unwrap_or_default();
-        let g_stab = self.g_stab;
-        let half = T::c(0.5);
-        let half_d = half * T::count(D);
-        let two = T::c(2.0);
-        let offsets = bonds.list.offsets();
-        let indices = bonds.list.indices();
-        let w_own = &bonds.w_own;
-        let w_other: &[T] = bonds.w_other.as_deref().unwrap_or(w_own);
-        force
-            .par_iter_mut()
-            .zip(energy.par_iter_mut())
-            .enumerate()
-            .for_each(|(a, (force, energy))| {
-                let mut visc_power = T::zero();
-                let mut stab_energy = T::zero();
-                let me = &records[a];
-                let grad_u_a = grad_u[a];
-                // 2 ρ_A · ½ D of κ̄ (see below).
-                let coef_a = two * me.rho * half_d;
-                let reg2_a = (visc.epsilon * me.delta) * (visc.epsilon * me.delta);
-                // Eq. (4) with Eq. (5): Σ_B [T_A⟨ξ⟩ − T_B⟨−ξ⟩] V_B. A's own term sums to
-                // P_A K_A⁻¹ s_A with s_A = Σ_B ω_A V_B ξ, so the loop carries B's terms only.
-                let mut f = me.pk * shape.moment[a];
-                let (lo, hi) = (offsets[a], offsets[a + 1]);
-                for ((&b, &wa), &wb) in indices[lo..hi]
-                    .iter()
-                    .zip(&w_own[lo..hi])
-                    .zip(&w_other[lo..hi])
-                {
-                    let b = b as usize;
-                    let nb = &records[b];
-                    let wb = if VAR { wb } else { wa };
-                    let xi = nb.x - me.x;
-                    f += nb.pk * (xi * wb);
-                    if VISC || STAB {
-                        let du = nb.u - me.u;
-                        if STAB {
-                            let z_a = du - grad_u_a * xi;
-                            let z_b = du - grad_u[b] * xi;
-                            f += (z_a * (wa * me.inv_m) + z_b * (wb * nb.inv_m)) * g_stab;
-                            stab_energy += wa * me.inv_m * z_a.norm_squared();
-                        }
-                        if VISC {
-                            // Only approaching pairs (v_AB · x_AB < 0) feel the viscosity;
-                            // separating and relatively resting ones (most of a body at rest)
-                            // skip the rest of the term.
-                            let eta = xi + du;
-                            let vx = (nb.v - me.v).dot(&eta);
-                            if vx >= T::zero() {
-                                continue;
-                            }
-                            // With one horizon everywhere δ̄ = δ_A and ω̄ = ω_A.
-                            let (delta, reg2, w_bar) = if VAR {
-                                let delta = half * (me.delta + nb.delta);
-                                let reg = visc.epsilon * delta;
-                                (delta, reg * reg, half * (wa + wb))
-                            } else {
-                                (me.delta, reg2_a, wa)
-                            };
-                            let s2 = eta.norm_squared() + reg2;
-                            // φ = δ̄ vx / s2 and q = ρ_A ρ_B (β φ − α c̄) φ / ρ̄ (Eqs. 11–12),
-                            // times κ̄ ω̄ of the force, with one division:
-                            // q κ̄ ω̄ = 2 ρ_A ρ_B δ̄ vx (β δ̄ vx − α c̄ s2) κ̄ ω̄ / (s2² (ρ_A + ρ_B)).
-                            // The records carry ½ α c, and the constant factors of κ̄ = ½ D
-                            // (1/m_A + 1/m_B) are in `coef_a`; the products are paired so
-                            // that they do not form one long dependency chain.
-                            let dvx = delta * vx;
-                            let qkw = (coef_a * nb.rho)
-                                * ((me.inv_m + nb.inv_m) * w_bar)
-                                * (dvx
-                                    * (visc.beta * dvx - (me.half_alpha_c + nb.half_alpha_c) * s2))
-                                / ((s2 * s2) * (me.rho + nb.rho));
-                            f -= eta * qkw;
-                            // Power dissipated per unit volume of A (half of the pair's).
-                            visc_power -= half * qkw * vx;
-                        }
-                    }
-                }
-                *force = f;
-                *energy = (visc_power, half * g_stab * stab_energy);
-            });
+    /// The bond loop over `records` (filled by [`fill_records`](Self::fill_records)).
+    fn bond_loop<'r>(
+        &'r self,
+        fields: &Fields<'r, T, D>,
+        records: &'r [Neighbour<T, D>],
+    ) -> BondLoop<'r, T, D> {
+        let bonds = self.bonds;
+        BondLoop {
+            records,
+            offsets: bonds.list.offsets(),
+            indices: bonds.list.indices(),
+            w_own: &bonds.w_own,
+            w_other: bonds.w_other.as_deref().unwrap_or(&bonds.w_own),
+            moment: &self.shape.moment,
+            grad_u: fields.grad_u,
+            visc: self.viscosity.unwrap_or_default(),
+            g_stab: self.g_stab,
+        }
     }
 }
 
@@ -1445,7 +1398,9 @@ where
 }
 
 mod adr;
+mod bond_loop;
 mod contact;
+mod lanes;
 mod quasistatic;
 mod snapshot;
 pub use adr::{Adr, AdrProgress, AdrReport};

@@ -1,0 +1,590 @@
+//! The bond loop of the force pass: Eq. (4) with Eq. (5), the artificial viscosity and the
+//! stabilisation, one particle at a time.
+//!
+//! Two builds of the same arithmetic: the portable one, generic over the precision and the
+//! dimension, and, for f64 in 3D on x86-64 with AVX2 (detected at run time), an explicit
+//! four-lane one for the terms without stabilisation. Every vector and every column of P K⁻¹
+//! of a neighbour record is four lanes (`Lanes`), and both builds perform the same IEEE
+//! operations in the same order (no fused multiply–add, horizontal sums in index order), so
+//! their results are bitwise equal (test `the_avx2_bond_loop_equals_the_portable_one`) and
+//! a run does not depend on the machine's instruction set.
+//!
+//! The order, per bond: t = ((c₀ x₀ + c₁ x₁) + c₂ x₂) with cⱼ the columns of P_B K_B⁻¹ and
+//! x = ω V ξ, added to the elastic sum; the viscous term subtracted from its own sum; the two
+//! sums added at the end. Two sums instead of one halve the loop-carried chain of additions.
+
+use super::lanes::Lanes;
+use super::{Neighbour, Viscosity};
+use crate::simd;
+use nalgebra::{SMatrix, SVector};
+use neighbors::Real;
+use rayon::prelude::*;
+
+/// What the bond loop of every particle shares.
+pub(crate) struct BondLoop<'a, T: Real, const D: usize> {
+    pub records: &'a [Neighbour<T, D>],
+    pub offsets: &'a [usize],
+    pub indices: &'a [u32],
+    pub w_own: &'a [T],
+    pub w_other: &'a [T],
+    pub moment: &'a [SVector<T, D>],
+    pub grad_u: &'a [SMatrix<T, D, D>],
+    pub visc: Viscosity<T>,
+    pub g_stab: T,
+}
+
+impl<T: Real, const D: usize> BondLoop<'_, T, D> {
+    /// The force density of every particle into `force` and its (viscous power, stabilisation
+    /// energy) densities into `energy`. `VISC` and `STAB` select the optional terms at compile
+    /// time, so the bond loop carries no branch for an effect that is off; `VAR` is true when
+    /// horizons differ (two weights per bond).
+    pub fn run<const VISC: bool, const STAB: bool, const VAR: bool>(
+        &self,
+        force: &mut [SVector<T, D>],
+        energy: &mut [(T, T)],
+    ) {
+        let simd = !STAB && simd::available() && simd::is_f64x3::<T, D>();
+        force
+            .par_iter_mut()
+            .zip(energy.par_iter_mut())
+            .enumerate()
+            .for_each(|(a, (force, energy))| {
+                #[cfg(target_arch = "x86_64")]
+                if simd && let Some((l, f)) = self.as_f64x3().zip(simd::same_mut(force)) {
+                    // SAFETY: AVX2 is present (`simd::available` checked it at run time).
+                    let (f3, e) = unsafe { avx2::particle::<VISC, VAR>(l, a) };
+                    *f = f3;
+                    *energy = (T::c(e.0), T::c(e.1));
+                    return;
+                }
+                (*force, *energy) = self.particle::<VISC, STAB, VAR>(a);
+            });
+    }
+
+    /// This loop as the f64, 3D one, when it is that.
+    fn as_f64x3(&self) -> Option<&BondLoop<'_, f64, 3>> {
+        if simd::is_f64x3::<T, D>() {
+            // SAFETY: T is f64 and D is 3, so the two types are one and the same.
+            Some(unsafe { &*(self as *const Self as *const BondLoop<'_, f64, 3>) })
+        } else {
+            None
+        }
+    }
+
+    /// Particle `a`'s force density and its (viscous power, stabilisation energy) densities:
+    /// the portable build.
+    #[inline(always)]
+    pub fn particle<const VISC: bool, const STAB: bool, const VAR: bool>(
+        &self,
+        a: usize,
+    ) -> (SVector<T, D>, (T, T)) {
+        let records = self.records;
+        let visc = self.visc;
+        let g_stab = self.g_stab;
+        let half = T::c(0.5);
+        let mut visc_power = T::zero();
+        let mut stab_energy = T::zero();
+        let me = &records[a];
+        let grad_u_a = self.grad_u[a];
+        // 2 ρ_A · ½ D of κ̄ (see below).
+        let coef_a = T::c(2.0) * me.rho() * (half * T::count(D));
+        let reg2_a = (visc.epsilon * me.delta()) * (visc.epsilon * me.delta());
+        // Eq. (4) with Eq. (5): Σ_B [T_A⟨ξ⟩ − T_B⟨−ξ⟩] V_B. A's own term sums to
+        // P_A K_A⁻¹ s_A with s_A = Σ_B ω_A V_B ξ, so the loop carries B's terms only.
+        let mut f_el = columns_times(&me.pk, Lanes::from_vector(&self.moment[a]));
+        let mut f_visc = Lanes::zero();
+        let (lo, hi) = (self.offsets[a], self.offsets[a + 1]);
+        for ((&b, &wa), &wb) in self.indices[lo..hi]
+            .iter()
+            .zip(&self.w_own[lo..hi])
+            .zip(&self.w_other[lo..hi])
+        {
+            let b = b as usize;
+            let nb = &records[b];
+            let wb = if VAR { wb } else { wa };
+            let xi = nb.x - me.x;
+            f_el += columns_times(&nb.pk, xi.scale(wb));
+            if VISC || STAB {
+                let du = nb.u - me.u;
+                if STAB {
+                    let (xi_v, du_v) = (xi.to_vector::<D>(), du.to_vector::<D>());
+                    let z_a = du_v - grad_u_a * xi_v;
+                    let z_b = du_v - self.grad_u[b] * xi_v;
+                    let fs = (z_a * (wa * me.inv_m()) + z_b * (wb * nb.inv_m())) * g_stab;
+                    f_el += Lanes::from_vector(&fs);
+                    stab_energy += wa * me.inv_m() * z_a.norm_squared();
+                }
+                if VISC {
+                    // Only approaching pairs (v_AB · x_AB < 0) feel the viscosity;
+                    // separating and relatively resting ones (most of a body at rest)
+                    // skip the rest of the term.
+                    let eta = xi + du;
+                    let vx = (nb.v - me.v).dot::<D>(eta);
+                    if vx >= T::zero() {
+                        continue;
+                    }
+                    // With one horizon everywhere δ̄ = δ_A and ω̄ = ω_A.
+                    let (delta, reg2, w_bar) = if VAR {
+                        let delta = half * (me.delta() + nb.delta());
+                        let reg = visc.epsilon * delta;
+                        (delta, reg * reg, half * (wa + wb))
+                    } else {
+                        (me.delta(), reg2_a, wa)
+                    };
+                    let s2 = eta.dot::<D>(eta) + reg2;
+                    let qkw = viscous_pressure(
+                        visc.beta,
+                        coef_a,
+                        delta,
+                        vx,
+                        s2,
+                        w_bar,
+                        me.rho(),
+                        me.inv_m(),
+                        me.half_alpha_c(),
+                        nb.rho(),
+                        nb.inv_m(),
+                        nb.half_alpha_c(),
+                    );
+                    f_visc -= eta.scale(qkw);
+                    // Power dissipated per unit volume of A (half of the pair's).
+                    visc_power -= half * qkw * vx;
+                }
+            }
+        }
+        (
+            (f_el + f_visc).to_vector(),
+            (visc_power, half * g_stab * stab_energy),
+        )
+    }
+}
+
+/// Σⱼ cⱼ xⱼ over the D columns, added left to right.
+#[inline(always)]
+fn columns_times<T: Real, const D: usize>(c: &[Lanes<T>; D], x: Lanes<T>) -> Lanes<T> {
+    let mut t = c[0].scale(x.0[0]);
+    for j in 1..D {
+        t += c[j].scale(x.0[j]);
+    }
+    t
+}
+
+/// q κ̄ ω̄ of an approaching pair, the viscous term's factor on η (Eqs. 11–12 and the force
+/// of `Viscosity`): φ = δ̄ vx / s2 and q = ρ_A ρ_B (β φ − α c̄) φ / ρ̄, times κ̄ ω̄, with one
+/// division, q κ̄ ω̄ = 2 ρ_A ρ_B δ̄ vx (β δ̄ vx − α c̄ s2) κ̄ ω̄ / (s2² (ρ_A + ρ_B)). The records
+/// carry ½ α c, and the constant factors of κ̄ = ½ D (1/m_A + 1/m_B) are in `coef_a`
+/// (2 ρ_A · ½ D); the products are paired so that they do not form one long dependency chain.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn viscous_pressure<T: Real>(
+    beta: T,
+    coef_a: T,
+    delta: T,
+    vx: T,
+    s2: T,
+    w_bar: T,
+    rho_a: T,
+    inv_m_a: T,
+    half_alpha_c_a: T,
+    rho_b: T,
+    inv_m_b: T,
+    half_alpha_c_b: T,
+) -> T {
+    let dvx = delta * vx;
+    (coef_a * rho_b)
+        * ((inv_m_a + inv_m_b) * w_bar)
+        * (dvx * (beta * dvx - (half_alpha_c_a + half_alpha_c_b) * s2))
+        / ((s2 * s2) * (rho_a + rho_b))
+}
+
+/// The four-lane build of [`BondLoop::particle`] for f64 in 3D without stabilisation: one
+/// packed operation per vector operation of the portable build, in the same order.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{BondLoop, Lanes, viscous_pressure};
+    use crate::simd::avx2::{lanes3, load4, splat};
+    use nalgebra::Vector3;
+    use std::arch::x86_64::*;
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn load(l: &Lanes<f64>) -> __m256d {
+        load4(&l.0)
+    }
+
+    /// (p₀ + p₁) + p₂ of the lane-wise product, as `Lanes::dot::<3>`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn dot3(a: __m256d, b: __m256d) -> f64 {
+        let p = lanes3(_mm256_mul_pd(a, b));
+        p[0] + p[1] + p[2]
+    }
+
+    /// ((c₀ x₀ + c₁ x₁) + c₂ x₂), as `columns_times`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn columns_times(c: &[Lanes<f64>; 3], x: __m256d) -> __m256d {
+        let t = _mm256_mul_pd(load(&c[0]), splat::<0x00>(x));
+        let t = _mm256_add_pd(t, _mm256_mul_pd(load(&c[1]), splat::<0x55>(x)));
+        _mm256_add_pd(t, _mm256_mul_pd(load(&c[2]), splat::<0xAA>(x)))
+    }
+
+    /// Rows 0–3 of the 4 × 4 matrix whose columns are `c`: row i holds lane i of each.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn transpose(c: [__m256d; 4]) -> [__m256d; 4] {
+        let t0 = _mm256_unpacklo_pd(c[0], c[1]);
+        let t1 = _mm256_unpackhi_pd(c[0], c[1]);
+        let t2 = _mm256_unpacklo_pd(c[2], c[3]);
+        let t3 = _mm256_unpackhi_pd(c[2], c[3]);
+        [
+            _mm256_permute2f128_pd::<0x20>(t0, t2),
+            _mm256_permute2f128_pd::<0x20>(t1, t3),
+            _mm256_permute2f128_pd::<0x31>(t0, t2),
+            _mm256_permute2f128_pd::<0x31>(t1, t3),
+        ]
+    }
+
+    /// For each of four lane-wise products pₖ, (pₖ₀ + pₖ₁) + pₖ₂ in lane k: `Lanes::dot::<3>`
+    /// of four bonds at once.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn sums3(p: [__m256d; 4]) -> __m256d {
+        let r = transpose(p);
+        _mm256_add_pd(_mm256_add_pd(r[0], r[1]), r[2])
+    }
+
+    /// Lane `k` of `v`, k < 4.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn lane(v: __m256d, k: usize) -> f64 {
+        let mut out = [0.0; 4];
+        // SAFETY: four f64 into a four-f64 array.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
+        out[k]
+    }
+
+    /// `viscous_pressure` of four bonds, operation for operation.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn viscous_pressure4(
+        beta: __m256d,
+        coef_a: __m256d,
+        delta: __m256d,
+        vx: __m256d,
+        s2: __m256d,
+        w_bar: __m256d,
+        rho_a: __m256d,
+        inv_m_a: __m256d,
+        half_alpha_c_a: __m256d,
+        rho_b: __m256d,
+        inv_m_b: __m256d,
+        half_alpha_c_b: __m256d,
+    ) -> __m256d {
+        let dvx = _mm256_mul_pd(delta, vx);
+        let num = _mm256_mul_pd(
+            _mm256_mul_pd(
+                _mm256_mul_pd(coef_a, rho_b),
+                _mm256_mul_pd(_mm256_add_pd(inv_m_a, inv_m_b), w_bar),
+            ),
+            _mm256_mul_pd(
+                dvx,
+                _mm256_sub_pd(
+                    _mm256_mul_pd(beta, dvx),
+                    _mm256_mul_pd(_mm256_add_pd(half_alpha_c_a, half_alpha_c_b), s2),
+                ),
+            ),
+        );
+        _mm256_div_pd(
+            num,
+            _mm256_mul_pd(_mm256_mul_pd(s2, s2), _mm256_add_pd(rho_a, rho_b)),
+        )
+    }
+
+    /// See [`BondLoop::particle`] (with `STAB` false).
+    #[target_feature(enable = "avx2")]
+    pub(super) fn particle<const VISC: bool, const VAR: bool>(
+        l: &BondLoop<'_, f64, 3>,
+        a: usize,
+    ) -> (Vector3<f64>, (f64, f64)) {
+        let records = l.records;
+        let visc = l.visc;
+        let half = 0.5;
+        let mut visc_power = 0.0;
+        let me = &records[a];
+        let coef_a = 2.0 * me.rho() * (half * 3.0);
+        let reg2_a = (visc.epsilon * me.delta()) * (visc.epsilon * me.delta());
+        let (x_a, u_a, v_a) = (load(&me.x), load(&me.u), load(&me.v));
+        let mut f_el = columns_times(&me.pk, load(&Lanes::from_vector(&l.moment[a])));
+        let mut f_visc = _mm256_setzero_pd();
+        let (lo, hi) = (l.offsets[a], l.offsets[a + 1]);
+        // Four bonds at a time: the elastic term bond by bond, the viscous one's scalar
+        // arithmetic in four lanes (one per bond) with the portable build's skip of
+        // non-approaching pairs as a mask; the remaining bonds one by one below.
+        let mut e = lo;
+        if VISC {
+            let (beta, eps, half4) = (
+                _mm256_set1_pd(visc.beta),
+                _mm256_set1_pd(visc.epsilon),
+                _mm256_set1_pd(half),
+            );
+            let (coef4, rho_a4, inv_m_a4, hac_a4, delta_a4, reg2_a4) = (
+                _mm256_set1_pd(coef_a),
+                _mm256_set1_pd(me.rho()),
+                _mm256_set1_pd(me.inv_m()),
+                _mm256_set1_pd(me.half_alpha_c()),
+                _mm256_set1_pd(me.delta()),
+                _mm256_set1_pd(reg2_a),
+            );
+            while e + 4 <= hi {
+                let mut eta = [_mm256_setzero_pd(); 4];
+                let mut dv_eta = eta;
+                let mut eta2 = eta;
+                let mut sc = eta;
+                for k in 0..4 {
+                    let nb = &records[l.indices[e + k] as usize];
+                    let wb = if VAR {
+                        l.w_other[e + k]
+                    } else {
+                        l.w_own[e + k]
+                    };
+                    let xi = _mm256_sub_pd(load(&nb.x), x_a);
+                    f_el = _mm256_add_pd(
+                        f_el,
+                        columns_times(&nb.pk, _mm256_mul_pd(xi, _mm256_set1_pd(wb))),
+                    );
+                    eta[k] = _mm256_add_pd(xi, _mm256_sub_pd(load(&nb.u), u_a));
+                    dv_eta[k] = _mm256_mul_pd(_mm256_sub_pd(load(&nb.v), v_a), eta[k]);
+                    eta2[k] = _mm256_mul_pd(eta[k], eta[k]);
+                    sc[k] = load(&nb.s);
+                }
+                let vx = sums3(dv_eta);
+                // Lanes where the portable build goes on: !(vx ≥ 0), NaN included.
+                let approach = _mm256_cmp_pd::<_CMP_NGE_UQ>(vx, _mm256_setzero_pd());
+                if _mm256_movemask_pd(approach) != 0 {
+                    let [rho_b, hac_b, inv_m_b, delta_b] = transpose(sc);
+                    let wa = load4(l.w_own[e..e + 4].try_into().expect("four weights"));
+                    let (delta, reg2, w_bar) = if VAR {
+                        let wb = load4(l.w_other[e..e + 4].try_into().expect("four weights"));
+                        let delta = _mm256_mul_pd(half4, _mm256_add_pd(delta_a4, delta_b));
+                        let reg = _mm256_mul_pd(eps, delta);
+                        (
+                            delta,
+                            _mm256_mul_pd(reg, reg),
+                            _mm256_mul_pd(half4, _mm256_add_pd(wa, wb)),
+                        )
+                    } else {
+                        (delta_a4, reg2_a4, wa)
+                    };
+                    let s2 = _mm256_add_pd(sums3(eta2), reg2);
+                    let qkw = _mm256_and_pd(
+                        viscous_pressure4(
+                            beta, coef4, delta, vx, s2, w_bar, rho_a4, inv_m_a4, hac_a4, rho_b,
+                            inv_m_b, hac_b,
+                        ),
+                        approach,
+                    );
+                    // A skipped bond's q is +0, its term ±0, and subtracting ±0 changes
+                    // nothing: f_visc starts at +0 and a difference is −0 only from −0 − (+0),
+                    // so it is never −0. (Non-finite η would differ; the guard stops a run
+                    // long before.)
+                    let q = [
+                        splat::<0x00>(qkw),
+                        splat::<0x55>(qkw),
+                        splat::<0xAA>(qkw),
+                        splat::<0xFF>(qkw),
+                    ];
+                    for k in 0..4 {
+                        f_visc = _mm256_sub_pd(f_visc, _mm256_mul_pd(eta[k], q[k]));
+                    }
+                    let power =
+                        _mm256_and_pd(_mm256_mul_pd(_mm256_mul_pd(half4, qkw), vx), approach);
+                    for k in 0..4 {
+                        visc_power -= lane(power, k);
+                    }
+                }
+                e += 4;
+            }
+        }
+        for ((&b, &wa), &wb) in l.indices[e..hi]
+            .iter()
+            .zip(&l.w_own[e..hi])
+            .zip(&l.w_other[e..hi])
+        {
+            let nb = &records[b as usize];
+            let wb = if VAR { wb } else { wa };
+            let xi = _mm256_sub_pd(load(&nb.x), x_a);
+            f_el = _mm256_add_pd(
+                f_el,
+                columns_times(&nb.pk, _mm256_mul_pd(xi, _mm256_set1_pd(wb))),
+            );
+            if VISC {
+                let du = _mm256_sub_pd(load(&nb.u), u_a);
+                let eta = _mm256_add_pd(xi, du);
+                let vx = dot3(_mm256_sub_pd(load(&nb.v), v_a), eta);
+                if vx >= 0.0 {
+                    continue;
+                }
+                let (delta, reg2, w_bar) = if VAR {
+                    let delta = half * (me.delta() + nb.delta());
+                    let reg = visc.epsilon * delta;
+                    (delta, reg * reg, half * (wa + wb))
+                } else {
+                    (me.delta(), reg2_a, wa)
+                };
+                let s2 = dot3(eta, eta) + reg2;
+                let qkw = viscous_pressure(
+                    visc.beta,
+                    coef_a,
+                    delta,
+                    vx,
+                    s2,
+                    w_bar,
+                    me.rho(),
+                    me.inv_m(),
+                    me.half_alpha_c(),
+                    nb.rho(),
+                    nb.inv_m(),
+                    nb.half_alpha_c(),
+                );
+                f_visc = _mm256_sub_pd(f_visc, _mm256_mul_pd(eta, _mm256_set1_pd(qkw)));
+                visc_power -= half * qkw * vx;
+            }
+        }
+        let f = lanes3(_mm256_add_pd(f_el, f_visc));
+        (Vector3::new(f[0], f[1], f[2]), (visc_power, 0.0))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{Fields, ForceContext};
+    use super::*;
+    use crate::{Body, Bonds, Conical, ShapeRule, ShapeTensors};
+    use nalgebra::{Matrix3, Vector3};
+    use neighbors::{CellList, lattice};
+
+    /// A deterministic value in [−1, 1) from a counter (SplitMix64).
+    fn noise(i: u64) -> f64 {
+        let mut z = i.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        (z ^ (z >> 31)) as f64 / u64::MAX as f64 * 2.0 - 1.0
+    }
+
+    /// Every particle's force and energies from both builds of the bond loop, compared bit
+    /// for bit: a perturbed 7³ block with random displacements, velocities (a third of the
+    /// particles at rest, so that pairs at relative rest take the skip), stresses and
+    /// densities, with one horizon (`VAR` false) and with horizons that differ (`VAR` true),
+    /// viscosity on and off.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx2_bond_loop_equals_the_portable_one() {
+        if !simd::available() {
+            eprintln!("no AVX2 on this machine: only the portable build runs");
+            return;
+        }
+        for varying in [false, true] {
+            let dx = 0.01;
+            let x = lattice::cell_centred::<f64, 3>([7, 7, 7], dx, [0.0; 3]);
+            let n = x.len();
+            let x: Vec<_> = (0..n)
+                .map(|i| x[i] + Vector3::from_fn(|k, _| 0.1 * dx * noise((3 * i + k) as u64)))
+                .collect();
+            let delta: Vec<f64> = (0..n)
+                .map(|i| {
+                    dx * if varying {
+                        3.0 + 0.3 * noise(i as u64 + 7)
+                    } else {
+                        3.015
+                    }
+                })
+                .collect();
+            let body = Body::new(x, vec![dx * dx * dx; n], vec![1800.0; n], delta.clone()).unwrap();
+            let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+            assert_eq!(bonds.w_other.is_some(), varying);
+            let shape = ShapeTensors::compute(&bonds, &ShapeRule::new(3));
+            let r = |i: usize, k: u64| noise(1000 * i as u64 + k);
+            let u: Vec<_> = (0..n)
+                .map(|i| Vector3::from_fn(|k, _| 1e-4 * r(i, k as u64)))
+                .collect();
+            let v: Vec<_> = (0..n)
+                .map(|i| {
+                    Vector3::from_fn(|k, _| {
+                        if i % 3 == 0 {
+                            0.0
+                        } else {
+                            5.0 * r(i, 10 + k as u64)
+                        }
+                    })
+                })
+                .collect();
+            let pk: Vec<_> = (0..n)
+                .map(|i| Matrix3::from_fn(|j, k| 1e6 * r(i, 20 + (3 * j + k) as u64)))
+                .collect();
+            let grad_u = vec![Matrix3::zeros(); n];
+            let rho: Vec<f64> = (0..n).map(|i| 1800.0 * (1.0 + 0.1 * r(i, 40))).collect();
+            let sound: Vec<f64> = (0..n).map(|i| 300.0 * (1.0 + 0.1 * r(i, 41))).collect();
+            let fields = Fields {
+                u: &u,
+                v: &v,
+                pk: &pk,
+                grad_u: &grad_u,
+                rho: &rho,
+            };
+            for viscosity in [None, Some(Viscosity::default())] {
+                let ctx = ForceContext {
+                    bonds: &bonds,
+                    shape: &shape,
+                    horizon: &delta,
+                    sound_speed: &sound,
+                    viscosity,
+                    g_stab: 0.0,
+                };
+                let mut records = Vec::new();
+                ctx.fill_records(&fields, &mut records);
+                let l = ctx.bond_loop(&fields, &records);
+                for a in 0..n {
+                    let (portable, fast) = match (viscosity.is_some(), varying) {
+                        (false, false) => (l.particle::<false, false, false>(a), unsafe {
+                            avx2::particle::<false, false>(&l, a)
+                        }),
+                        (true, false) => (l.particle::<true, false, false>(a), unsafe {
+                            avx2::particle::<true, false>(&l, a)
+                        }),
+                        (false, true) => (l.particle::<false, false, true>(a), unsafe {
+                            avx2::particle::<false, true>(&l, a)
+                        }),
+                        (true, true) => (l.particle::<true, false, true>(a), unsafe {
+                            avx2::particle::<true, true>(&l, a)
+                        }),
+                    };
+                    let bits = |f: &Vector3<f64>, e: (f64, f64)| {
+                        [f[0], f[1], f[2], e.0, e.1].map(f64::to_bits)
+                    };
+                    assert_eq!(
+                        bits(&portable.0, portable.1),
+                        bits(&fast.0, fast.1),
+                        "particle {a}, viscosity {}, varying horizons {varying}: {portable:?} against {fast:?}",
+                        viscosity.is_some()
+                    );
+                }
+                // The comparison covered both sides of the viscosity's skip.
+                let (off, idx) = (bonds.list.offsets(), bonds.list.indices());
+                let approaching = (0..n)
+                    .flat_map(|a| (off[a]..off[a + 1]).map(move |e| (a, idx[e] as usize)))
+                    .filter(|&(a, b)| {
+                        let eta = body.reference[b] + u[b] - body.reference[a] - u[a];
+                        (v[b] - v[a]).dot(&eta) < 0.0
+                    })
+                    .count();
+                let all = idx.len();
+                assert!(
+                    approaching > all / 4 && approaching < all * 3 / 4,
+                    "{approaching} of {all}"
+                );
+            }
+        }
+    }
+}
