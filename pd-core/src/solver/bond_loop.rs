@@ -342,13 +342,14 @@ mod avx2 {
                 let mut dv_eta = eta;
                 let mut eta2 = eta;
                 let mut sc = eta;
+                let (idx, w_own, w_other) = (
+                    &l.indices[e..e + 4],
+                    &l.w_own[e..e + 4],
+                    &l.w_other[e..e + 4],
+                );
                 for k in 0..4 {
-                    let nb = &records[l.indices[e + k] as usize];
-                    let wb = if VAR {
-                        l.w_other[e + k]
-                    } else {
-                        l.w_own[e + k]
-                    };
+                    let nb = &records[idx[k] as usize];
+                    let wb = if VAR { w_other[k] } else { w_own[k] };
                     let xi = _mm256_sub_pd(load(&nb.x), x_a);
                     f_el = _mm256_add_pd(
                         f_el,
@@ -364,9 +365,9 @@ mod avx2 {
                 let approach = _mm256_cmp_pd::<_CMP_NGE_UQ>(vx, _mm256_setzero_pd());
                 if _mm256_movemask_pd(approach) != 0 {
                     let [rho_b, hac_b, inv_m_b, delta_b] = transpose(sc);
-                    let wa = load4(l.w_own[e..e + 4].try_into().expect("four weights"));
+                    let wa = load4(w_own.try_into().expect("four weights"));
                     let (delta, reg2, w_bar) = if VAR {
-                        let wb = load4(l.w_other[e..e + 4].try_into().expect("four weights"));
+                        let wb = load4(w_other.try_into().expect("four weights"));
                         let delta = _mm256_mul_pd(half4, _mm256_add_pd(delta_a4, delta_b));
                         let reg = _mm256_mul_pd(eps, delta);
                         (
