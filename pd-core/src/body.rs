@@ -596,7 +596,8 @@ pub fn gradient<T: Real, const D: usize>(
             crate::simd::same_slice_mut::<_, nalgebra::Matrix3<f64>>(out),
         )
     {
-        return gradient_avx2::run(bonds, shape, field, out);
+        // SAFETY: `available` found AVX2.
+        return unsafe { gradient_avx2::run(bonds, shape, field, out) };
     }
     gradient_portable(bonds, shape, field, out);
 }
@@ -644,7 +645,9 @@ mod gradient_avx2 {
     use rayon::prelude::*;
     use std::arch::x86_64::*;
 
-    pub(super) fn run(
+    /// # Safety
+    /// The CPU must have AVX2.
+    pub(super) unsafe fn run(
         bonds: &Bonds<f64, 3>,
         shape: &ShapeTensors<f64, 3>,
         field: &[Vector3<f64>],
@@ -655,7 +658,7 @@ mod gradient_avx2 {
             .enumerate()
             .for_each(|(a, g)| {
                 *g = if shape.supported[a] {
-                    // SAFETY: only called when `crate::simd::available()` found AVX2.
+                    // SAFETY: the caller guarantees AVX2 (this function's contract).
                     unsafe { first_moment(bonds, field, a) * shape.k_inv[a] }
                 } else {
                     Matrix3::zeros()
@@ -702,7 +705,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_avx2_gradient_equals_the_portable_one() {
-        if !crate::simd::available() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
             eprintln!("no AVX2 on this machine: only the portable build runs");
             return;
         }
@@ -717,7 +720,8 @@ mod tests {
         let mut portable = vec![Matrix3::zeros(); body.len()];
         let mut fast = portable.clone();
         gradient_portable(&bonds, &shape, &u, &mut portable);
-        gradient_avx2::run(&bonds, &shape, &u, &mut fast);
+        // SAFETY: AVX2 detected above.
+        unsafe { gradient_avx2::run(&bonds, &shape, &u, &mut fast) };
         for (a, (p, f)) in portable.iter().zip(&fast).enumerate() {
             assert!(
                 p.iter()

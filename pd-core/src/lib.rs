@@ -6,6 +6,11 @@
 //! reference shape tensor K of Eq. (6), and the force density of a stress field (Eqs. 4–5).
 //! Generic over the scalar (`f32`, `f64`) and the dimension.
 //!
+//! For f64 in 3D on x86-64 with AVX2 (detected at run time) the force pass's and the
+//! deformation gradient's bond loops run explicit AVX2 builds that give bitwise the results of
+//! the portable ones (same operations, same order, no fused multiply–add), so a run does not
+//! depend on the machine; `PDSPH_NO_SIMD=1` in the environment selects the portable builds.
+//!
 //! ```
 //! use neighbors::{lattice, CellList, NeighborSearch, Radius, SearchMode};
 //! use pd_core::{shape_tensors, Constant};

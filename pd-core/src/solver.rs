@@ -1274,7 +1274,8 @@ pub(crate) struct Fields<'a, T: Real, const D: usize> {
 /// What the force pass reads of a neighbour, packed in one record so that visiting a bond
 /// touches a few cache lines and one bounds check instead of eight arrays. The vectors and the
 /// columns of P K⁻¹ are padded to four lanes so that each is one packed load and one packed
-/// operation (the record is aligned to a cache line so that no lane group straddles two).
+/// operation (the record is aligned to 32 bytes so that no group of lanes straddles two cache
+/// lines).
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
 pub(crate) struct Neighbour<T: Real, const D: usize> {

@@ -15,6 +15,7 @@
 
 use super::lanes::Lanes;
 use super::{Neighbour, Viscosity};
+#[cfg(target_arch = "x86_64")]
 use crate::simd;
 use nalgebra::{SMatrix, SVector};
 use neighbors::Real;
@@ -43,14 +44,15 @@ impl<T: Real, const D: usize> BondLoop<'_, T, D> {
         force: &mut [SVector<T, D>],
         energy: &mut [(T, T)],
     ) {
-        let simd = !STAB && simd::available() && simd::is_f64x3::<T, D>();
+        #[cfg(target_arch = "x86_64")]
+        let use_avx2 = !STAB && simd::available() && simd::is_f64x3::<T, D>();
         force
             .par_iter_mut()
             .zip(energy.par_iter_mut())
             .enumerate()
             .for_each(|(a, (force, energy))| {
                 #[cfg(target_arch = "x86_64")]
-                if simd && let Some((l, f)) = self.as_f64x3().zip(simd::same_mut(force)) {
+                if use_avx2 && let Some((l, f)) = self.as_f64x3().zip(simd::same_mut(force)) {
                     // SAFETY: AVX2 is present (`simd::available` checked it at run time).
                     let (f3, e) = unsafe { avx2::particle::<VISC, VAR>(l, a) };
                     *f = f3;
@@ -62,6 +64,7 @@ impl<T: Real, const D: usize> BondLoop<'_, T, D> {
     }
 
     /// This loop as the f64, 3D one, when it is that.
+    #[cfg(target_arch = "x86_64")]
     fn as_f64x3(&self) -> Option<&BondLoop<'_, f64, 3>> {
         if simd::is_f64x3::<T, D>() {
             // SAFETY: T is f64 and D is 3, so the two types are one and the same.
@@ -174,7 +177,6 @@ fn columns_times<T: Real, const D: usize>(c: &[Lanes<T>; D], x: Lanes<T>) -> Lan
 /// division, q κ̄ ω̄ = 2 ρ_A ρ_B δ̄ vx (β δ̄ vx − α c̄ s2) κ̄ ω̄ / (s2² (ρ_A + ρ_B)). The records
 /// carry ½ α c, and the constant factors of κ̄ = ½ D (1/m_A + 1/m_B) are in `coef_a`
 /// (2 ρ_A · ½ D); the products are paired so that they do not form one long dependency chain.
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn viscous_pressure<T: Real>(
     beta: T,
@@ -265,7 +267,6 @@ mod avx2 {
     }
 
     /// `viscous_pressure` of four bonds, operation for operation.
-    #[allow(clippy::too_many_arguments)]
     #[inline]
     #[target_feature(enable = "avx2")]
     fn viscous_pressure4(
@@ -386,18 +387,24 @@ mod avx2 {
                         ),
                         approach,
                     );
-                    // A skipped bond's q is +0, its term ±0, and subtracting ±0 changes
-                    // nothing: f_visc starts at +0 and a difference is −0 only from −0 − (+0),
-                    // so it is never −0. (Non-finite η would differ; the guard stops a run
-                    // long before.)
+                    // A skipped bond's term is masked to +0 after the product (η q may be NaN
+                    // there when η is not finite), and x − (+0) = x for every x, −0 included:
+                    // the portable build's skip, bit for bit.
                     let q = [
                         splat::<0x00>(qkw),
                         splat::<0x55>(qkw),
                         splat::<0xAA>(qkw),
                         splat::<0xFF>(qkw),
                     ];
+                    let m = [
+                        splat::<0x00>(approach),
+                        splat::<0x55>(approach),
+                        splat::<0xAA>(approach),
+                        splat::<0xFF>(approach),
+                    ];
                     for k in 0..4 {
-                        f_visc = _mm256_sub_pd(f_visc, _mm256_mul_pd(eta[k], q[k]));
+                        let term = _mm256_and_pd(_mm256_mul_pd(eta[k], q[k]), m[k]);
+                        f_visc = _mm256_sub_pd(f_visc, term);
                     }
                     let power =
                         _mm256_and_pd(_mm256_mul_pd(_mm256_mul_pd(half4, qkw), vx), approach);
@@ -454,11 +461,16 @@ mod avx2 {
             }
         }
         let f = lanes3(_mm256_add_pd(f_el, f_visc));
-        (Vector3::new(f[0], f[1], f[2]), (visc_power, 0.0))
+        // The portable build's stabilisation energy without stabilisation: ½ g · (+0), which
+        // is −0 for g = −0.
+        (
+            Vector3::new(f[0], f[1], f[2]),
+            (visc_power, half * l.g_stab * 0.0),
+        )
     }
 }
 
-#[cfg(test)]
+#[cfg(all(test, target_arch = "x86_64"))]
 mod tests {
     use super::super::{Fields, ForceContext};
     use super::*;
@@ -478,15 +490,17 @@ mod tests {
     /// for bit: a perturbed 7³ block with random displacements, velocities (a third of the
     /// particles at rest, so that pairs at relative rest take the skip), stresses and
     /// densities, with one horizon (`VAR` false) and with horizons that differ (`VAR` true),
-    /// viscosity on and off.
+    /// viscosity on and off, and once with an infinite displacement (where a skipped bond's
+    /// term must stay skipped: NaN only where the portable build has NaN). The stabilisation
+    /// modulus is −0 (off), whose energy term is −0 in the portable build.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_avx2_bond_loop_equals_the_portable_one() {
-        if !simd::available() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
             eprintln!("no AVX2 on this machine: only the portable build runs");
             return;
         }
-        for varying in [false, true] {
+        for (varying, broken) in [(false, false), (true, false), (false, true)] {
             let dx = 0.01;
             let x = lattice::cell_centred::<f64, 3>([7, 7, 7], dx, [0.0; 3]);
             let n = x.len();
@@ -507,9 +521,12 @@ mod tests {
             assert_eq!(bonds.w_other.is_some(), varying);
             let shape = ShapeTensors::compute(&bonds, &ShapeRule::new(3));
             let r = |i: usize, k: u64| noise(1000 * i as u64 + k);
-            let u: Vec<_> = (0..n)
+            let mut u: Vec<_> = (0..n)
                 .map(|i| Vector3::from_fn(|k, _| 1e-4 * r(i, k as u64)))
                 .collect();
+            if broken {
+                u[171].x = f64::INFINITY;
+            }
             let v: Vec<_> = (0..n)
                 .map(|i| {
                     Vector3::from_fn(|k, _| {
@@ -541,11 +558,20 @@ mod tests {
                     horizon: &delta,
                     sound_speed: &sound,
                     viscosity,
-                    g_stab: 0.0,
+                    g_stab: -0.0,
                 };
                 let mut records = Vec::new();
                 ctx.fill_records(&fields, &mut records);
                 let l = ctx.bond_loop(&fields, &records);
+                // Through the dispatch as the solver calls it, too.
+                let mut force = vec![Vector3::zeros(); n];
+                let mut energy = vec![(0.0, 0.0); n];
+                match (viscosity.is_some(), varying) {
+                    (false, false) => l.run::<false, false, false>(&mut force, &mut energy),
+                    (true, false) => l.run::<true, false, false>(&mut force, &mut energy),
+                    (false, true) => l.run::<false, false, true>(&mut force, &mut energy),
+                    (true, true) => l.run::<true, false, true>(&mut force, &mut energy),
+                }
                 for a in 0..n {
                     let (portable, fast) = match (viscosity.is_some(), varying) {
                         (false, false) => (l.particle::<false, false, false>(a), unsafe {
@@ -561,15 +587,21 @@ mod tests {
                             avx2::particle::<true, true>(&l, a)
                         }),
                     };
+                    // Bit for bit; NaN payloads may differ, NaN-ness may not.
                     let bits = |f: &Vector3<f64>, e: (f64, f64)| {
-                        [f[0], f[1], f[2], e.0, e.1].map(f64::to_bits)
+                        [f[0], f[1], f[2], e.0, e.1]
+                            .map(|x| if x.is_nan() { u64::MAX } else { x.to_bits() })
                     };
-                    assert_eq!(
-                        bits(&portable.0, portable.1),
-                        bits(&fast.0, fast.1),
-                        "particle {a}, viscosity {}, varying horizons {varying}: {portable:?} against {fast:?}",
-                        viscosity.is_some()
-                    );
+                    let p = bits(&portable.0, portable.1);
+                    for other in [fast, (force[a], energy[a])] {
+                        assert_eq!(
+                            p,
+                            bits(&other.0, other.1),
+                            "particle {a}, viscosity {}, varying horizons {varying}, \
+                             infinite displacement {broken}: {portable:?} against {other:?}",
+                            viscosity.is_some()
+                        );
+                    }
                 }
                 // The comparison covered both sides of the viscosity's skip.
                 let (off, idx) = (bonds.list.offsets(), bonds.list.indices());
