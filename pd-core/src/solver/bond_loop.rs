@@ -126,29 +126,10 @@ impl<T: Real, const D: usize> BondLoop<'_, T, D> {
                     if vx >= T::zero() {
                         continue;
                     }
-                    // With one horizon everywhere δ̄ = δ_A and ω̄ = ω_A.
-                    let (delta, reg2, w_bar) = if VAR {
-                        let delta = half * (me.delta() + nb.delta());
-                        let reg = visc.epsilon * delta;
-                        (delta, reg * reg, half * (wa + wb))
-                    } else {
-                        (me.delta(), reg2_a, wa)
-                    };
+                    let (delta, reg2, w_bar) =
+                        pair_means::<T, D, VAR>(me, nb, wa, wb, visc.epsilon, reg2_a);
                     let s2 = eta.dot::<D>(eta) + reg2;
-                    let qkw = viscous_pressure(
-                        visc.beta,
-                        coef_a,
-                        delta,
-                        vx,
-                        s2,
-                        w_bar,
-                        me.rho(),
-                        me.inv_m(),
-                        me.half_alpha_c(),
-                        nb.rho(),
-                        nb.inv_m(),
-                        nb.half_alpha_c(),
-                    );
+                    let qkw = viscous_pressure(visc.beta, coef_a, delta, vx, s2, w_bar, me, nb);
                     f_visc -= eta.scale(qkw);
                     // Power dissipated per unit volume of A (half of the pair's).
                     visc_power -= half * qkw * vx;
@@ -172,38 +153,57 @@ fn columns_times<T: Real, const D: usize>(c: &[Lanes<T>; D], x: Lanes<T>) -> Lan
     t
 }
 
-/// q κ̄ ω̄ of an approaching pair, the viscous term's factor on η (Eqs. 11–12 and the force
-/// of `Viscosity`): φ = δ̄ vx / s2 and q = ρ_A ρ_B (β φ − α c̄) φ / ρ̄, times κ̄ ω̄, with one
-/// division, q κ̄ ω̄ = 2 ρ_A ρ_B δ̄ vx (β δ̄ vx − α c̄ s2) κ̄ ω̄ / (s2² (ρ_A + ρ_B)). The records
-/// carry ½ α c, and the constant factors of κ̄ = ½ D (1/m_A + 1/m_B) are in `coef_a`
-/// (2 ρ_A · ½ D); the products are paired so that they do not form one long dependency chain.
+/// δ̄, (ε δ̄)² and ω̄ of a pair (Eq. 11's means, ε the regulariser's factor); with one
+/// horizon everywhere (`VAR` false) δ̄ = δ_A, ω̄ = ω_A and A's own (ε δ_A)², `reg2_a`.
 #[inline(always)]
-fn viscous_pressure<T: Real>(
+fn pair_means<T: Real, const D: usize, const VAR: bool>(
+    me: &Neighbour<T, D>,
+    nb: &Neighbour<T, D>,
+    wa: T,
+    wb: T,
+    epsilon: T,
+    reg2_a: T,
+) -> (T, T, T) {
+    if VAR {
+        let half = T::c(0.5);
+        let delta = half * (me.delta() + nb.delta());
+        let reg = epsilon * delta;
+        (delta, reg * reg, half * (wa + wb))
+    } else {
+        (me.delta(), reg2_a, wa)
+    }
+}
+
+/// q κ̄ ω̄ of an approaching pair A (`me`), B (`nb`), the viscous term's factor on η
+/// (Eqs. 11–12 and the force of `Viscosity`): φ = δ̄ vx / s2 and q = ρ_A ρ_B (β φ − α c̄) φ / ρ̄,
+/// times κ̄ ω̄, with one division, q κ̄ ω̄ = 2 ρ_A ρ_B δ̄ vx (β δ̄ vx − α c̄ s2) κ̄ ω̄ / (s2² (ρ_A +
+/// ρ_B)). The records carry ½ α c, and the constant factors of κ̄ = ½ D (1/m_A + 1/m_B) are in
+/// `coef_a` (2 ρ_A · ½ D); the products are paired so that they do not form one long dependency
+/// chain. `viscous_pressure4` is the same for four bonds.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn viscous_pressure<T: Real, const D: usize>(
     beta: T,
     coef_a: T,
     delta: T,
     vx: T,
     s2: T,
     w_bar: T,
-    rho_a: T,
-    inv_m_a: T,
-    half_alpha_c_a: T,
-    rho_b: T,
-    inv_m_b: T,
-    half_alpha_c_b: T,
+    me: &Neighbour<T, D>,
+    nb: &Neighbour<T, D>,
 ) -> T {
     let dvx = delta * vx;
-    (coef_a * rho_b)
-        * ((inv_m_a + inv_m_b) * w_bar)
-        * (dvx * (beta * dvx - (half_alpha_c_a + half_alpha_c_b) * s2))
-        / ((s2 * s2) * (rho_a + rho_b))
+    (coef_a * nb.rho())
+        * ((me.inv_m() + nb.inv_m()) * w_bar)
+        * (dvx * (beta * dvx - (me.half_alpha_c() + nb.half_alpha_c()) * s2))
+        / ((s2 * s2) * (me.rho() + nb.rho()))
 }
 
 /// The four-lane build of [`BondLoop::particle`] for f64 in 3D without stabilisation: one
 /// packed operation per vector operation of the portable build, in the same order.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{BondLoop, Lanes, viscous_pressure};
+    use super::{BondLoop, Lanes, pair_means, viscous_pressure};
     use crate::simd::avx2::{lanes3, load4, splat};
     use nalgebra::Vector3;
     use std::arch::x86_64::*;
@@ -434,28 +434,10 @@ mod avx2 {
                 if vx >= 0.0 {
                     continue;
                 }
-                let (delta, reg2, w_bar) = if VAR {
-                    let delta = half * (me.delta() + nb.delta());
-                    let reg = visc.epsilon * delta;
-                    (delta, reg * reg, half * (wa + wb))
-                } else {
-                    (me.delta(), reg2_a, wa)
-                };
+                let (delta, reg2, w_bar) =
+                    pair_means::<f64, 3, VAR>(me, nb, wa, wb, visc.epsilon, reg2_a);
                 let s2 = dot3(eta, eta) + reg2;
-                let qkw = viscous_pressure(
-                    visc.beta,
-                    coef_a,
-                    delta,
-                    vx,
-                    s2,
-                    w_bar,
-                    me.rho(),
-                    me.inv_m(),
-                    me.half_alpha_c(),
-                    nb.rho(),
-                    nb.inv_m(),
-                    nb.half_alpha_c(),
-                );
+                let qkw = viscous_pressure(visc.beta, coef_a, delta, vx, s2, w_bar, me, nb);
                 f_visc = _mm256_sub_pd(f_visc, _mm256_mul_pd(eta, _mm256_set1_pd(qkw)));
                 visc_power -= half * qkw * vx;
             }
