@@ -10,8 +10,12 @@
 //! a run does not depend on the machine's instruction set.
 //!
 //! The order, per bond: t = ((c₀ x₀ + c₁ x₁) + c₂ x₂) with cⱼ the columns of P_B K_B⁻¹ and
-//! x = ω V ξ, added to the elastic sum; the viscous term subtracted from its own sum; the two
-//! sums added at the end. Two sums instead of one halve the loop-carried chain of additions.
+//! x = ω V ξ, added to the elastic sum; the viscous term and power subtracted from their own
+//! sums, five of each: the bonds of a family taken in groups of four, bond k of every group
+//! into sum k, the last (up to three) bonds into sum 4, and the five added at the end as
+//! (((s₀ + s₁) + s₂) + s₃) + s₄; then the elastic and viscous sums added. The AVX2 build holds
+//! sums 0–3 as the lanes of one register per component, which spares it a broadcast per bond;
+//! separate sums also shorten the loop-carried chains of additions.
 
 use super::lanes::Lanes;
 use super::{Neighbour, Viscosity};
@@ -85,7 +89,6 @@ impl<T: Real, const D: usize> BondLoop<'_, T, D> {
         let visc = self.visc;
         let g_stab = self.g_stab;
         let half = T::c(0.5);
-        let mut visc_power = T::zero();
         let mut stab_energy = T::zero();
         let me = &records[a];
         let grad_u_a = self.grad_u[a];
@@ -95,13 +98,18 @@ impl<T: Real, const D: usize> BondLoop<'_, T, D> {
         // Eq. (4) with Eq. (5): Σ_B [T_A⟨ξ⟩ − T_B⟨−ξ⟩] V_B. A's own term sums to
         // P_A K_A⁻¹ s_A with s_A = Σ_B ω_A V_B ξ, so the loop carries B's terms only.
         let mut f_el = columns_times(&me.pk, Lanes::from_vector(&self.moment[a]));
-        let mut f_visc = Lanes::zero();
+        // The viscous sums by bond position (see the module's doc): bond e of the groups of
+        // four adds into sum (e − lo) mod 4, the last (hi − lo) mod 4 bonds into sum 4.
+        let mut f_visc = [Lanes::zero(); 5];
+        let mut visc_power = [T::zero(); 5];
         let (lo, hi) = (self.offsets[a], self.offsets[a + 1]);
-        for ((&b, &wa), &wb) in self.indices[lo..hi]
-            .iter()
-            .zip(&self.w_own[lo..hi])
-            .zip(&self.w_other[lo..hi])
-        {
+        let grouped = lo + (hi - lo) / 4 * 4;
+        for (e, ((&b, &wa), &wb)) in (lo..hi).zip(
+            self.indices[lo..hi]
+                .iter()
+                .zip(&self.w_own[lo..hi])
+                .zip(&self.w_other[lo..hi]),
+        ) {
             let b = b as usize;
             let nb = &records[b];
             let wb = if VAR { wb } else { wa };
@@ -130,12 +138,16 @@ impl<T: Real, const D: usize> BondLoop<'_, T, D> {
                         pair_means::<T, D, VAR>(me, nb, wa, wb, visc.epsilon, reg2_a);
                     let s2 = eta.dot::<D>(eta) + reg2;
                     let qkw = viscous_pressure(visc.beta, coef_a, delta, vx, s2, w_bar, me, nb);
-                    f_visc -= eta.scale(qkw);
+                    let k = if e < grouped { (e - lo) % 4 } else { 4 };
+                    f_visc[k] -= eta.scale(qkw);
                     // Power dissipated per unit volume of A (half of the pair's).
-                    visc_power -= half * qkw * vx;
+                    visc_power[k] -= half * qkw * vx;
                 }
             }
         }
+        let f_visc = (((f_visc[0] + f_visc[1]) + f_visc[2]) + f_visc[3]) + f_visc[4];
+        let visc_power =
+            (((visc_power[0] + visc_power[1]) + visc_power[2]) + visc_power[3]) + visc_power[4];
         (
             (f_el + f_visc).to_vector(),
             (visc_power, half * g_stab * stab_energy),
@@ -247,13 +259,30 @@ mod avx2 {
         ]
     }
 
-    /// For each of four lane-wise products pₖ, (pₖ₀ + pₖ₁) + pₖ₂ in lane k: `Lanes::dot::<3>`
-    /// of four bonds at once.
+    /// Rows 0–2 of the 4 × 4 matrix whose columns are `c`: component j of four vectors.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn sums3(p: [__m256d; 4]) -> __m256d {
-        let r = transpose(p);
-        _mm256_add_pd(_mm256_add_pd(r[0], r[1]), r[2])
+    fn rows3(c: [__m256d; 4]) -> [__m256d; 3] {
+        let t0 = _mm256_unpacklo_pd(c[0], c[1]);
+        let t1 = _mm256_unpackhi_pd(c[0], c[1]);
+        let t2 = _mm256_unpacklo_pd(c[2], c[3]);
+        let t3 = _mm256_unpackhi_pd(c[2], c[3]);
+        [
+            _mm256_permute2f128_pd::<0x20>(t0, t2),
+            _mm256_permute2f128_pd::<0x20>(t1, t3),
+            _mm256_permute2f128_pd::<0x31>(t0, t2),
+        ]
+    }
+
+    /// (a₀ b₀ + a₁ b₁) + a₂ b₂ lane by lane, of vectors held as component rows (`rows3`):
+    /// `Lanes::dot::<3>` of four pairs at once.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn dot3t(a: [__m256d; 3], b: [__m256d; 3]) -> __m256d {
+        _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(a[0], b[0]), _mm256_mul_pd(a[1], b[1])),
+            _mm256_mul_pd(a[2], b[2]),
+        )
     }
 
     /// Lane `k` of `v`, k < 4.
@@ -312,17 +341,21 @@ mod avx2 {
         let records = l.records;
         let visc = l.visc;
         let half = 0.5;
-        let mut visc_power = 0.0;
         let me = &records[a];
         let coef_a = 2.0 * me.rho() * (half * 3.0);
         let reg2_a = (visc.epsilon * me.delta()) * (visc.epsilon * me.delta());
         let (x_a, u_a, v_a) = (load(&me.x), load(&me.u), load(&me.v));
         let mut f_el = columns_times(&me.pk, load(&Lanes::from_vector(&l.moment[a])));
+        // The viscous sums 0–3 of the portable build as lanes, one register per component
+        // and one for the power; sum 4 (the last bonds) as `f_visc` and `visc_power`.
+        let mut grouped = [_mm256_setzero_pd(); 3];
+        let mut grouped_power = _mm256_setzero_pd();
         let mut f_visc = _mm256_setzero_pd();
+        let mut visc_power = 0.0;
         let (lo, hi) = (l.offsets[a], l.offsets[a + 1]);
-        // Four bonds at a time: the elastic term bond by bond, the viscous one's scalar
-        // arithmetic in four lanes (one per bond) with the portable build's skip of
-        // non-approaching pairs as a mask; the remaining bonds one by one below.
+        // Four bonds at a time: the elastic term bond by bond, the viscous one in four lanes
+        // (one per bond) with the portable build's skip of non-approaching pairs as a mask;
+        // the remaining bonds one by one below.
         let mut e = lo;
         if VISC {
             let (beta, eps, half4) = (
@@ -340,8 +373,7 @@ mod avx2 {
             );
             while e + 4 <= hi {
                 let mut eta = [_mm256_setzero_pd(); 4];
-                let mut dv_eta = eta;
-                let mut eta2 = eta;
+                let mut dv = eta;
                 let mut sc = eta;
                 let (idx, w_own, w_other) = (
                     &l.indices[e..e + 4],
@@ -357,11 +389,14 @@ mod avx2 {
                         columns_times(&nb.pk, _mm256_mul_pd(xi, _mm256_set1_pd(wb))),
                     );
                     eta[k] = _mm256_add_pd(xi, _mm256_sub_pd(load(&nb.u), u_a));
-                    dv_eta[k] = _mm256_mul_pd(_mm256_sub_pd(load(&nb.v), v_a), eta[k]);
-                    eta2[k] = _mm256_mul_pd(eta[k], eta[k]);
+                    dv[k] = _mm256_sub_pd(load(&nb.v), v_a);
                     sc[k] = load(&nb.s);
                 }
-                let vx = sums3(dv_eta);
+                // Component j of the four bonds' η and v_B − v_A in lane k: `Lanes::dot` of
+                // each bond as (p₀ + p₁) + p₂, lane-wise.
+                let et = rows3(eta);
+                let dvt = rows3(dv);
+                let vx = dot3t(dvt, et);
                 // Lanes where the portable build goes on: !(vx ≥ 0), NaN included.
                 let approach = _mm256_cmp_pd::<_CMP_NGE_UQ>(vx, _mm256_setzero_pd());
                 if _mm256_movemask_pd(approach) != 0 {
@@ -379,38 +414,21 @@ mod avx2 {
                     } else {
                         (delta_a4, reg2_a4, wa)
                     };
-                    let s2 = _mm256_add_pd(sums3(eta2), reg2);
-                    let qkw = _mm256_and_pd(
-                        viscous_pressure4(
-                            beta, coef4, delta, vx, s2, w_bar, rho_a4, inv_m_a4, hac_a4, rho_b,
-                            inv_m_b, hac_b,
-                        ),
-                        approach,
+                    let s2 = _mm256_add_pd(dot3t(et, et), reg2);
+                    let qkw = viscous_pressure4(
+                        beta, coef4, delta, vx, s2, w_bar, rho_a4, inv_m_a4, hac_a4, rho_b,
+                        inv_m_b, hac_b,
                     );
                     // A skipped bond's term is masked to +0 after the product (η q may be NaN
                     // there when η is not finite), and x − (+0) = x for every x, −0 included:
                     // the portable build's skip, bit for bit.
-                    let q = [
-                        splat::<0x00>(qkw),
-                        splat::<0x55>(qkw),
-                        splat::<0xAA>(qkw),
-                        splat::<0xFF>(qkw),
-                    ];
-                    let m = [
-                        splat::<0x00>(approach),
-                        splat::<0x55>(approach),
-                        splat::<0xAA>(approach),
-                        splat::<0xFF>(approach),
-                    ];
-                    for k in 0..4 {
-                        let term = _mm256_and_pd(_mm256_mul_pd(eta[k], q[k]), m[k]);
-                        f_visc = _mm256_sub_pd(f_visc, term);
+                    for j in 0..3 {
+                        let term = _mm256_and_pd(_mm256_mul_pd(et[j], qkw), approach);
+                        grouped[j] = _mm256_sub_pd(grouped[j], term);
                     }
                     let power =
                         _mm256_and_pd(_mm256_mul_pd(_mm256_mul_pd(half4, qkw), vx), approach);
-                    for k in 0..4 {
-                        visc_power -= lane(power, k);
-                    }
+                    grouped_power = _mm256_sub_pd(grouped_power, power);
                 }
                 e += 4;
             }
@@ -442,6 +460,14 @@ mod avx2 {
                 visc_power -= half * qkw * vx;
             }
         }
+        // (((s₀ + s₁) + s₂) + s₃) + s₄, as the portable build.
+        let r = transpose([grouped[0], grouped[1], grouped[2], _mm256_setzero_pd()]);
+        let f_visc = _mm256_add_pd(
+            _mm256_add_pd(_mm256_add_pd(_mm256_add_pd(r[0], r[1]), r[2]), r[3]),
+            f_visc,
+        );
+        let p = [0, 1, 2, 3].map(|k| lane(grouped_power, k));
+        let visc_power = (((p[0] + p[1]) + p[2]) + p[3]) + visc_power;
         let f = lanes3(_mm256_add_pd(f_el, f_visc));
         // The portable build's stabilisation energy without stabilisation: ½ g · (+0), which
         // is −0 for g = −0.
