@@ -640,7 +640,7 @@ fn gradient_portable<T: Real, const D: usize>(
 #[cfg(target_arch = "x86_64")]
 mod gradient_avx2 {
     use super::{Bonds, ShapeTensors};
-    use crate::simd::avx2::{lanes3, load3, splat};
+    use crate::simd::avx2::{lanes3, load3};
     use nalgebra::{Matrix3, Vector3};
     use rayon::prelude::*;
     use std::arch::x86_64::*;
@@ -670,7 +670,9 @@ mod gradient_avx2 {
     #[target_feature(enable = "avx2")]
     fn first_moment(bonds: &Bonds<f64, 3>, field: &[Vector3<f64>], a: usize) -> Matrix3<f64> {
         let (offsets, indices) = (bonds.list.offsets(), bonds.list.indices());
-        let (xa, fa) = (load3(&bonds.points[a]), load3(&field[a]));
+        let fa = load3(&field[a]);
+        let pa = &bonds.points[a];
+        let xa = [0, 1, 2].map(|j| _mm256_set1_pd(pa[j]));
         let mut n = [_mm256_setzero_pd(); 3];
         let bonds_of_a = offsets[a]..offsets[a + 1];
         for (&b, &w) in indices[bonds_of_a.clone()]
@@ -679,10 +681,12 @@ mod gradient_avx2 {
         {
             let b = b as usize;
             let df = _mm256_mul_pd(_mm256_sub_pd(load3(&field[b]), fa), _mm256_set1_pd(w));
-            let xi = _mm256_sub_pd(load3(&bonds.points[b]), xa);
-            n[0] = _mm256_add_pd(n[0], _mm256_mul_pd(df, splat::<0x00>(xi)));
-            n[1] = _mm256_add_pd(n[1], _mm256_mul_pd(df, splat::<0x55>(xi)));
-            n[2] = _mm256_add_pd(n[2], _mm256_mul_pd(df, splat::<0xAA>(xi)));
+            // ξ_j in every lane, formed lane-wise from broadcasts (no shuffle).
+            let xb = &bonds.points[b];
+            for j in 0..3 {
+                let xi_j = _mm256_sub_pd(_mm256_set1_pd(xb[j]), xa[j]);
+                n[j] = _mm256_add_pd(n[j], _mm256_mul_pd(df, xi_j));
+            }
         }
         let c = [lanes3(n[0]), lanes3(n[1]), lanes3(n[2])];
         Matrix3::from_fn(|i, j| c[j][i])
