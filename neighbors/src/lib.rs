@@ -45,6 +45,7 @@ mod list;
 mod reorder;
 mod scalar;
 mod search;
+pub mod simd;
 pub mod snapshot;
 pub mod tensor;
 

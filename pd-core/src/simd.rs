@@ -7,50 +7,9 @@
 //! build is the reference and serves f32, 2D and other targets.
 
 #[cfg(target_arch = "x86_64")]
-use std::any::TypeId;
-
-/// Whether the AVX2 builds may be used: AVX2 detected at run time, and not switched off by
-/// `PDSPH_NO_SIMD=1` in the environment (for comparisons of speed).
-#[cfg(target_arch = "x86_64")]
-pub(crate) fn available() -> bool {
-    static OFF: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let off = *OFF.get_or_init(|| std::env::var_os("PDSPH_NO_SIMD").is_some_and(|v| v == "1"));
-    !off && std::arch::is_x86_feature_detected!("avx2")
-}
-
-#[cfg(target_arch = "x86_64")]
-/// Whether the scalar `T` is f64 and the dimension 3: the case the AVX2 builds cover.
-pub(crate) fn is_f64x3<T: 'static, const D: usize>() -> bool {
-    D == 3 && TypeId::of::<T>() == TypeId::of::<f64>()
-}
-
-#[cfg(target_arch = "x86_64")]
-/// `a` as a `B`, when `A` and `B` are the same type.
-pub(crate) fn same<A: 'static, B: 'static>(a: &A) -> Option<&B> {
-    // SAFETY: the types are identical, so the pointer cast changes nothing.
-    (TypeId::of::<A>() == TypeId::of::<B>()).then(|| unsafe { &*(a as *const A as *const B) })
-}
-
-#[cfg(target_arch = "x86_64")]
-/// `a` as a slice of `B`, when `A` and `B` are the same type.
-pub(crate) fn same_slice<A: 'static, B: 'static>(a: &[A]) -> Option<&[B]> {
-    // SAFETY: as in `same`; a slice pointer cast keeps the length.
-    (TypeId::of::<A>() == TypeId::of::<B>()).then(|| unsafe { &*(a as *const [A] as *const [B]) })
-}
-
-#[cfg(target_arch = "x86_64")]
-/// `a` as a mutable `B`, when `A` and `B` are the same type.
-pub(crate) fn same_mut<A: 'static, B: 'static>(a: &mut A) -> Option<&mut B> {
-    // SAFETY: as in `same`.
-    (TypeId::of::<A>() == TypeId::of::<B>()).then(|| unsafe { &mut *(a as *mut A as *mut B) })
-}
-
-#[cfg(target_arch = "x86_64")]
-/// `a` as a mutable slice of `B`, when `A` and `B` are the same type.
-pub(crate) fn same_slice_mut<A: 'static, B: 'static>(a: &mut [A]) -> Option<&mut [B]> {
-    // SAFETY: as in `same_slice`.
-    (TypeId::of::<A>() == TypeId::of::<B>()).then(|| unsafe { &mut *(a as *mut [A] as *mut [B]) })
-}
+pub(crate) use neighbors::simd::{
+    avx2_available as available, is_f64x3, same, same_mut, same_slice, same_slice_mut,
+};
 
 /// Four-lane helpers shared by the AVX2 builds.
 #[cfg(target_arch = "x86_64")]

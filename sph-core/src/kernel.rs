@@ -20,8 +20,10 @@ use crate::SphError;
 use nalgebra::SVector;
 use neighbors::{Dim, DimOps, Real};
 
-/// A radial smoothing kernel in `D` dimensions.
-pub trait Kernel<T: Real, const D: usize>: Copy + Send + Sync + core::fmt::Debug {
+/// A radial smoothing kernel in `D` dimensions. (`'static`, so that the gas solver can tell the
+/// kernels it has explicit SIMD forms of, [`CubicSpline`], from the others, which run the
+/// portable loops.)
+pub trait Kernel<T: Real, const D: usize>: Copy + Send + Sync + core::fmt::Debug + 'static {
     /// Name for reports and scene files.
     fn name(&self) -> &'static str;
 
@@ -177,6 +179,42 @@ where
         } else {
             T::zero()
         }
+    }
+}
+
+/// The four-lane form of the kernels' closed forms, for the AVX2 builds of the gas solver's
+/// pair loops (f64, 3D): the same IEEE operations as the scalar forms above, lane by lane, with
+/// the branches as selections, so the results are bitwise the same (test
+/// `the_four_lane_cubic_spline_equals_the_scalar_one`).
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx2 {
+    use std::arch::x86_64::*;
+
+    /// [`CubicSpline`](super::CubicSpline)'s `dw_dr_over_r_fast` in 3D for four pairs.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub fn cubic_spline_dw_dr_over_r(r: __m256d, inv_r: __m256d, inv_h: __m256d) -> __m256d {
+        let c = _mm256_set1_pd;
+        let q = _mm256_mul_pd(r, inv_h);
+        // σ₃ (1/h)³ (1/h), as `Self::sigma() * inv_pow(inv_h) * inv_h`.
+        let inv_h3 = _mm256_mul_pd(_mm256_mul_pd(inv_h, inv_h), inv_h);
+        let s = _mm256_mul_pd(
+            _mm256_mul_pd(c(1.0 / core::f64::consts::PI), inv_h3),
+            inv_h,
+        );
+        let inner = _mm256_mul_pd(
+            _mm256_mul_pd(s, inv_h),
+            _mm256_add_pd(c(-3.0), _mm256_mul_pd(c(2.25), q)),
+        );
+        let t = _mm256_sub_pd(c(2.0), q);
+        let outer = _mm256_mul_pd(
+            _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(s, c(-0.75)), t), t),
+            inv_r,
+        );
+        // q < 1: inner; 1 ≤ q < 2: outer; else (NaN included) 0.
+        let near = _mm256_cmp_pd::<_CMP_LT_OQ>(q, c(1.0));
+        let within = _mm256_cmp_pd::<_CMP_LT_OQ>(q, c(2.0));
+        _mm256_blendv_pd(_mm256_and_pd(outer, within), inner, near)
     }
 }
 
@@ -415,6 +453,44 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The four-lane cubic spline against the scalar one, bit for bit: q across both pieces,
+    /// exactly 1 and 2, beyond the support, r = 0 (1/r infinite) and NaN.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_four_lane_cubic_spline_equals_the_scalar_one() {
+        use std::arch::x86_64::*;
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this machine: only the portable build runs");
+            return;
+        }
+        let k = CubicSpline;
+        let mut r: Vec<f64> = (0..=250).map(|i| i as f64 * 0.01 * 0.37).collect();
+        r.extend([0.37, 0.74, 0.7400000000000001, f64::NAN, 1e300]);
+        for h in [0.37, 1e-3, 2.5] {
+            let inv_h = 1.0 / h;
+            let r: Vec<f64> = r.iter().map(|r| r * h / 0.37).collect();
+            for c in r.chunks(4) {
+                let r4: [f64; 4] = std::array::from_fn(|i| c.get(i).copied().unwrap_or(0.0));
+                let inv_r4 = r4.map(|r| 1.0 / r);
+                let mut out = [0.0; 4];
+                // SAFETY: AVX2 is present (checked above); four f64 in and out.
+                unsafe {
+                    let v = avx2::cubic_spline_dw_dr_over_r(
+                        _mm256_loadu_pd(r4.as_ptr()),
+                        _mm256_loadu_pd(inv_r4.as_ptr()),
+                        _mm256_set1_pd(inv_h),
+                    );
+                    _mm256_storeu_pd(out.as_mut_ptr(), v);
+                }
+                for i in 0..4 {
+                    let scalar =
+                        <CubicSpline as Kernel<f64, 3>>::dw_dr_over_r_fast(&k, r4[i], inv_r4[i], inv_h);
+                    assert_eq!(out[i].to_bits(), scalar.to_bits(), "r = {}, h = {h}", r4[i]);
+                }
+            }
+        }
+    }
 
     /// ∫ W dV by the composite Simpson rule in the radial coordinate.
     fn radial_integral<K: Kernel<f64, D>, const D: usize>(k: &K, h: f64) -> f64

@@ -57,6 +57,8 @@
 mod boundary;
 mod burn;
 mod pairs;
+#[cfg(target_arch = "x86_64")]
+mod simd;
 mod snapshot;
 
 pub use boundary::Boundary;
@@ -493,8 +495,10 @@ pub struct GasDiagnostics<const D: usize> {
     pub pairs: usize,
 }
 
-/// A neighbour's data, packed for the pair loops.
+/// A neighbour's data, packed for the pair loops. (`repr(C)`: the AVX2 builds load x and the
+/// scalars by offset.)
 #[derive(Clone, Copy, Debug)]
+#[repr(C)]
 struct Nb<T: Real, const D: usize> {
     x: SVector<T, D>,
     v: SVector<T, D>,
@@ -1354,21 +1358,11 @@ where
             .enumerate()
             .with_min_len(MIN_LEN)
             .for_each(|(a, (minv, q, fb))| {
-                let na = &nb[a];
-                let support2 = na.s2;
-                let mut m = SMatrix::<T, D, D>::zeros();
-                for &j in list.neighbors(a) {
-                    let b = &nb[j as usize];
-                    let x_ab = na.x - b.x;
-                    let r2 = x_ab.norm_squared();
-                    if r2 >= support2 {
-                        continue;
-                    }
-                    let r = r2.sqrt();
-                    let f = kernel.dw_dr_over_r_fast(r, T::one() / r, na.inv_h) * b.vol;
-                    let y = x_ab * f;
-                    m -= y * x_ab.transpose();
-                }
+                #[cfg(target_arch = "x86_64")]
+                let fast = simd::moment_f64x3(kernel, nb, list.neighbors(a), a);
+                #[cfg(not(target_arch = "x86_64"))]
+                let fast = None;
+                let mut m = fast.unwrap_or_else(|| moment(kernel, nb, list.neighbors(a), a));
                 if let Some(e) = extra.get(a) {
                     m += e;
                 }
@@ -1379,7 +1373,7 @@ where
                 *fb = inv.is_none();
                 *minv = inv.unwrap_or_else(SMatrix::identity);
                 // The neighbour-side factor of the rate pass, weight included.
-                *q = *minv * na.wpr;
+                *q = *minv * nb[a].wpr;
             });
         let gh = &self.ghosts;
         ghost_q
@@ -1504,6 +1498,79 @@ where
                 out.mu = mu_max;
             });
     }
+}
+
+/// M_A of Eq. (29) over particle `a`'s row `row` without the terms from outside the gas: the
+/// portable build. Like every sum of the pair loops it is taken by entry position: the row in
+/// groups of four, entry k of each group into part k, the last (up to three) entries into part
+/// 4, and the parts added at the end ([`sum_parts`]). The AVX2 builds hold parts 0–3 as the
+/// four lanes of their registers, one entry per lane, so both builds are bitwise equal.
+fn moment<T: Real, const D: usize, K: Kernel<T, D>>(
+    kernel: &K,
+    nb: &[Nb<T, D>],
+    row: &[u32],
+    a: usize,
+) -> SMatrix<T, D, D> {
+    let grouped = row.len() / 4 * 4;
+    let mut parts = [SMatrix::<T, D, D>::zeros(); 5];
+    for (e, &j) in row[..grouped].iter().enumerate() {
+        if let Some(t) = moment_term(kernel, &nb[a], &nb[j as usize]) {
+            parts[e % 4] -= t;
+        }
+    }
+    parts[4] = moment_entries(kernel, nb, &row[grouped..], a);
+    sum_parts(parts)
+}
+
+/// V_B (W′/r)(h_A) x_AB ⊗ x_AB, the term of M_A that B subtracts, if B is within A's support.
+#[inline(always)]
+fn moment_term<T: Real, const D: usize, K: Kernel<T, D>>(
+    kernel: &K,
+    na: &Nb<T, D>,
+    b: &Nb<T, D>,
+) -> Option<SMatrix<T, D, D>> {
+    let x_ab = na.x - b.x;
+    let r2 = norm2(&x_ab);
+    if r2 >= na.s2 {
+        return None;
+    }
+    let r = r2.sqrt();
+    let f = kernel.dw_dr_over_r_fast(r, T::one() / r, na.inv_h) * b.vol;
+    let y = x_ab * f;
+    Some(SMatrix::from_fn(|i, k| y[i] * x_ab[k]))
+}
+
+/// The part of M_A from `entries` alone, from zero, in their order.
+#[inline(always)]
+fn moment_entries<T: Real, const D: usize, K: Kernel<T, D>>(
+    kernel: &K,
+    nb: &[Nb<T, D>],
+    entries: &[u32],
+    a: usize,
+) -> SMatrix<T, D, D> {
+    let mut part = SMatrix::<T, D, D>::zeros();
+    for &j in entries {
+        if let Some(t) = moment_term(kernel, &nb[a], &nb[j as usize]) {
+            part -= t;
+        }
+    }
+    part
+}
+
+/// (((p₀ + p₁) + p₂) + p₃) + p₄: the parts of a sum by entry position, added.
+#[inline(always)]
+fn sum_parts<X: Copy + core::ops::Add<Output = X>>(p: [X; 5]) -> X {
+    (((p[0] + p[1]) + p[2]) + p[3]) + p[4]
+}
+
+/// |x|² as ((x₀² + x₁²) + x₂²) (the AVX2 builds' order).
+#[inline(always)]
+fn norm2<T: Real, const D: usize>(x: &SVector<T, D>) -> T {
+    let mut s = x[0] * x[0];
+    for k in 1..D {
+        s += x[k] * x[k];
+    }
+    s
 }
 
 /// q + Δt q̇, except where that would remove more than half of q: there
