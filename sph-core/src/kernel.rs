@@ -185,7 +185,8 @@ where
 /// The four-lane form of the kernels' closed forms, for the AVX2 builds of the gas solver's
 /// pair loops (f64, 3D): the same IEEE operations as the scalar forms above, lane by lane, with
 /// the branches as selections, so the results are bitwise the same (test
-/// `the_four_lane_cubic_spline_equals_the_scalar_one`).
+/// `the_four_lane_cubic_spline_equals_the_scalar_one`): W′/r, and W at h = 1 for the density
+/// floor's kernel sum.
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod avx2 {
     use std::arch::x86_64::*;
@@ -211,9 +212,33 @@ pub(crate) mod avx2 {
             _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(s, c(-0.75)), t), t),
             inv_r,
         );
-        // q < 1: inner; 1 ≤ q < 2: outer; else (NaN included) 0.
-        let near = _mm256_cmp_pd::<_CMP_LT_OQ>(q, c(1.0));
-        let within = _mm256_cmp_pd::<_CMP_LT_OQ>(q, c(2.0));
+        pieces(q, inner, outer)
+    }
+
+    /// [`CubicSpline`](super::CubicSpline)'s `w(q, 1)` in 3D for four values of q.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub fn cubic_spline_w_unit(q: __m256d) -> __m256d {
+        let c = _mm256_set1_pd;
+        // σ₃ / 1³ = σ₃ exactly.
+        let s = c(1.0 / core::f64::consts::PI);
+        let q2 = _mm256_mul_pd(_mm256_mul_pd(c(1.5), q), q);
+        let q3 = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(c(0.75), q), q), q);
+        let inner = _mm256_mul_pd(s, _mm256_add_pd(_mm256_sub_pd(c(1.0), q2), q3));
+        let t = _mm256_sub_pd(c(2.0), q);
+        let outer = _mm256_mul_pd(
+            _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(s, c(0.25)), t), t),
+            t,
+        );
+        pieces(q, inner, outer)
+    }
+
+    /// q < 1: `inner`; 1 ≤ q < 2: `outer`; else (NaN included) +0.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn pieces(q: __m256d, inner: __m256d, outer: __m256d) -> __m256d {
+        let near = _mm256_cmp_pd::<_CMP_LT_OQ>(q, _mm256_set1_pd(1.0));
+        let within = _mm256_cmp_pd::<_CMP_LT_OQ>(q, _mm256_set1_pd(2.0));
         _mm256_blendv_pd(_mm256_and_pd(outer, within), inner, near)
     }
 }
@@ -473,20 +498,26 @@ mod tests {
             for c in r.chunks(4) {
                 let r4: [f64; 4] = std::array::from_fn(|i| c.get(i).copied().unwrap_or(0.0));
                 let inv_r4 = r4.map(|r| 1.0 / r);
-                let mut out = [0.0; 4];
+                let (mut dw, mut w) = ([0.0; 4], [0.0; 4]);
                 // SAFETY: AVX2 is present (checked above); four f64 in and out.
                 unsafe {
+                    let r = _mm256_loadu_pd(r4.as_ptr());
+                    let inv_h4 = _mm256_set1_pd(inv_h);
                     let v = avx2::cubic_spline_dw_dr_over_r(
-                        _mm256_loadu_pd(r4.as_ptr()),
+                        r,
                         _mm256_loadu_pd(inv_r4.as_ptr()),
-                        _mm256_set1_pd(inv_h),
+                        inv_h4,
                     );
-                    _mm256_storeu_pd(out.as_mut_ptr(), v);
+                    _mm256_storeu_pd(dw.as_mut_ptr(), v);
+                    let v = avx2::cubic_spline_w_unit(_mm256_mul_pd(r, inv_h4));
+                    _mm256_storeu_pd(w.as_mut_ptr(), v);
                 }
                 for i in 0..4 {
                     let scalar =
                         <CubicSpline as Kernel<f64, 3>>::dw_dr_over_r_fast(&k, r4[i], inv_r4[i], inv_h);
-                    assert_eq!(out[i].to_bits(), scalar.to_bits(), "r = {}, h = {h}", r4[i]);
+                    assert_eq!(dw[i].to_bits(), scalar.to_bits(), "r = {}, h = {h}", r4[i]);
+                    let scalar = <CubicSpline as Kernel<f64, 3>>::w(&k, r4[i] * inv_h, 1.0);
+                    assert_eq!(w[i].to_bits(), scalar.to_bits(), "w, r = {}, h = {h}", r4[i]);
                 }
             }
         }

@@ -511,8 +511,10 @@ struct Nb<T: Real, const D: usize> {
     s2: T,
     /// The neighbour-side weight times P (mass form: m P; volume form: V p).
     wpr: T,
-    pr: T,
     c: T,
+    pr: T,
+    /// Padding to 16 scalars: the AVX2 builds load a record as four groups of four.
+    pad: T,
 }
 
 impl<T: Real, const D: usize> Default for Nb<T, D> {
@@ -527,8 +529,9 @@ impl<T: Real, const D: usize> Default for Nb<T, D> {
             inv_h: T::one(),
             s2: T::one(),
             wpr: T::zero(),
-            pr: T::zero(),
             c: T::zero(),
+            pr: T::zero(),
+            pad: T::zero(),
         }
     }
 }
@@ -1386,119 +1389,275 @@ where
     fn rates_pass<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
         &mut self,
     ) {
-        let (nb, q, list, kernel) = (&self.nb, &self.q, &self.pairs, &self.kernel);
-        let m_inv = &self.m_inv;
         let (alpha, beta, eps) = self
             .cfg
             .viscosity
             .map_or((T::zero(), T::zero(), T::zero()), |v| {
                 (T::c(v.alpha), T::c(v.beta), T::c(v.epsilon))
             });
-        let eps2 = eps * eps;
-        let half = T::c(0.5);
         let floor = if self.cfg.density == DensityForm::Continuity {
             T::c(self.cfg.density_floor)
         } else {
             T::zero()
         };
-        let floored = floor > T::zero();
+        let ctx = RateContext {
+            kernel: &self.kernel,
+            nb: &self.nb,
+            q: &self.q,
+            m_inv: &self.m_inv,
+            alpha,
+            beta,
+            eps2: eps * eps,
+            floor,
+        };
+        let list = &self.pairs;
         self.rates
             .par_iter_mut()
             .enumerate()
             .with_min_len(MIN_LEN)
             .for_each(|(a, out)| {
-                let na = &nb[a];
-                // Σ_B m_B W(r, h_A) = h_A^−D Σ_B m_B W(r/h_A, 1): no division per pair.
-                let mut kernel_sum = if floored {
-                    na.m * kernel.w(T::zero(), T::one())
-                } else {
-                    T::zero()
-                };
-                let mut g_mat = SMatrix::<T, D, D>::zeros();
-                let mut drho = T::zero();
-                let mut s = SVector::<T, D>::zeros();
-                let mut fb = SVector::<T, D>::zeros();
-                let mut fv = SVector::<T, D>::zeros();
-                let mut heat = T::zero();
-                let mut mu_max = T::zero();
-                for &j in list.neighbors(a) {
-                    let j = j as usize;
-                    let b = &nb[j];
-                    let x_ab = na.x - b.x;
-                    let r2 = x_ab.norm_squared();
-                    let reach2 = if VARH { na.s2.max(b.s2) } else { na.s2 };
-                    if r2 >= reach2 {
-                        continue;
-                    }
-                    let r = r2.sqrt();
-                    let inv_r = T::one() / r;
-                    if floored {
-                        kernel_sum += b.m * kernel.w(r * na.inv_h, T::one());
-                    }
-                    let g_a = x_ab * kernel.dw_dr_over_r_fast(r, inv_r, na.inv_h);
-                    let g_b = if VARH {
-                        x_ab * (-kernel.dw_dr_over_r_fast(r, inv_r, b.inv_h))
-                    } else {
-                        -g_a
-                    };
-                    let v_ab = na.v - b.v;
-                    let wt = if VOL { b.vol } else { b.m };
-                    let w = g_a * wt;
-                    if CORR {
-                        g_mat += v_ab * w.transpose();
-                        fb += q[j] * g_b;
-                    } else {
-                        drho += v_ab.dot(&w);
-                        fb += g_b * b.wpr;
-                    }
-                    s += w;
-                    if VISC {
-                        let vx = v_ab.dot(&x_ab);
-                        if vx < T::zero() {
-                            let hbar = half * (na.h + b.h);
-                            // μ with v_AB = v_B − v_A, x_AB = x_B − x_A: the same product.
-                            let mu = hbar * vx / (r2 + eps2 * hbar * hbar);
-                            let cbar = half * (na.c + b.c);
-                            let rhobar = half * (na.rho + b.rho);
-                            let pi = (-alpha * cbar * mu + beta * mu * mu) / rhobar;
-                            let gbar = (g_a - g_b) * half;
-                            fv -= gbar * (b.m * pi);
-                            heat += half * b.m * pi * v_ab.dot(&gbar);
-                            mu_max = mu_max.max(-mu);
-                        }
-                    }
-                }
-                let press = if CORR {
-                    drho = m_inv[a].component_mul(&g_mat).sum();
-                    fb - m_inv[a] * (s * na.pr)
-                } else {
-                    fb - s * na.pr
-                };
-                if VOL {
-                    // nb.pr holds p here: a = −(1/ρ_A) Σ V_B [...], Dρ/Dt = ρ_A Σ V_B (...).
-                    out.acc = press / na.rho + fv;
-                    drho *= na.rho;
-                    out.de = na.pr / (na.rho * na.rho) * drho + heat;
-                } else {
-                    out.acc = press + fv;
-                    out.de = na.pr * drho + heat;
-                }
-                // At the floor the density stops falling; the energy keeps its pressure work.
-                let inv_hd = match D {
-                    1 => na.inv_h,
-                    2 => na.inv_h * na.inv_h,
-                    _ => na.inv_h * na.inv_h * na.inv_h,
-                };
-                out.rho_floor = floor * kernel_sum * inv_hd;
-                out.drho = if floored && na.rho <= out.rho_floor && drho < T::zero() {
-                    T::zero()
-                } else {
-                    drho
-                };
-                out.mu = mu_max;
+                let row = list.neighbors(a);
+                #[cfg(target_arch = "x86_64")]
+                let fast = simd::rates_f64x3::<T, D, K, CORR, VARH, VISC, VOL>(&ctx, row, a);
+                #[cfg(not(target_arch = "x86_64"))]
+                let fast = None;
+                *out = fast.unwrap_or_else(|| ctx.rates::<CORR, VARH, VISC, VOL>(row, a));
             });
     }
 }
+
+/// What the rate pass of every particle shares.
+struct RateContext<'a, T: Real, const D: usize, K> {
+    kernel: &'a K,
+    nb: &'a [Nb<T, D>],
+    q: &'a [SMatrix<T, D, D>],
+    m_inv: &'a [SMatrix<T, D, D>],
+    alpha: T,
+    beta: T,
+    /// ε² of the viscosity's regulariser.
+    eps2: T,
+    /// `density_floor` under continuity density, else 0 (no floor).
+    floor: T,
+}
+
+/// The sums of a particle's rate pass (one part of them, see [`moment`]).
+#[derive(Clone, Copy)]
+struct RateSums<T: Real, const D: usize> {
+    /// Σ_B m_B W(r/h_A, 1) (the density floor's kernel sum, self included in part 0).
+    kernel_sum: T,
+    /// Σ_B v_AB ⊗ w_B (corrected gradients).
+    g_mat: SMatrix<T, D, D>,
+    /// Σ_B v_AB · w_B (standard gradients).
+    drho: T,
+    /// Σ_B w_B, w_B = (V_B or m_B) g_A.
+    s: SVector<T, D>,
+    /// Σ_B of the neighbours' pressure terms.
+    fb: SVector<T, D>,
+    /// Σ_B of the viscous accelerations.
+    fv: SVector<T, D>,
+    /// Σ_B of the viscous heating.
+    heat: T,
+}
+
+impl<T: Real, const D: usize> RateSums<T, D> {
+    fn zero() -> Self {
+        Self {
+            kernel_sum: T::zero(),
+            g_mat: SMatrix::zeros(),
+            drho: T::zero(),
+            s: SVector::zeros(),
+            fb: SVector::zeros(),
+            fv: SVector::zeros(),
+            heat: T::zero(),
+        }
+    }
+}
+
+impl<T: Real, const D: usize> core::ops::Add for RateSums<T, D> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Self {
+            kernel_sum: self.kernel_sum + o.kernel_sum,
+            g_mat: self.g_mat + o.g_mat,
+            drho: self.drho + o.drho,
+            s: self.s + o.s,
+            fb: self.fb + o.fb,
+            fv: self.fv + o.fv,
+            heat: self.heat + o.heat,
+        }
+    }
+}
+
+impl<T: Real, const D: usize, K: Kernel<T, D>> RateContext<'_, T, D, K> {
+    /// Particle `a`'s rates over its row: the portable build (the sums by entry position, as
+    /// in [`moment`]).
+    fn rates<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
+        &self,
+        row: &[u32],
+        a: usize,
+    ) -> Rate<T, D> {
+        let grouped = row.len() / 4 * 4;
+        let mut parts = [RateSums::zero(); 5];
+        parts[0].kernel_sum = self.kernel_sum_init(a);
+        let mut mu_max = T::zero();
+        for (e, &j) in row[..grouped].iter().enumerate() {
+            self.entry::<CORR, VARH, VISC, VOL>(a, j as usize, &mut parts[e % 4], &mut mu_max);
+        }
+        parts[4] = self.entries::<CORR, VARH, VISC, VOL>(a, &row[grouped..], &mut mu_max);
+        self.finish::<CORR, VOL>(a, sum_parts(parts), mu_max)
+    }
+
+    /// Part 0's kernel sum starts with A's own term m_A W(0, 1) when the floor is on.
+    #[inline(always)]
+    fn kernel_sum_init(&self, a: usize) -> T {
+        if self.floor > T::zero() {
+            self.nb[a].m * self.kernel.w(T::zero(), T::one())
+        } else {
+            T::zero()
+        }
+    }
+
+    /// The sums over `entries` alone, from zero, in their order (part 4).
+    #[inline(always)]
+    fn entries<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
+        &self,
+        a: usize,
+        entries: &[u32],
+        mu_max: &mut T,
+    ) -> RateSums<T, D> {
+        let mut part = RateSums::zero();
+        for &j in entries {
+            self.entry::<CORR, VARH, VISC, VOL>(a, j as usize, &mut part, mu_max);
+        }
+        part
+    }
+
+    /// Entry B = `j` of A's row added to `sums` (nothing outside both supports).
+    #[inline(always)]
+    fn entry<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
+        &self,
+        a: usize,
+        j: usize,
+        sums: &mut RateSums<T, D>,
+        mu_max: &mut T,
+    ) {
+        let (na, b, kernel) = (&self.nb[a], &self.nb[j], self.kernel);
+        let half = T::c(0.5);
+        let x_ab = na.x - b.x;
+        let r2 = norm2(&x_ab);
+        let reach2 = if VARH { na.s2.max(b.s2) } else { na.s2 };
+        if r2 >= reach2 {
+            return;
+        }
+        let r = r2.sqrt();
+        let inv_r = T::one() / r;
+        if self.floor > T::zero() {
+            // Σ_B m_B W(r, h_A) = h_A^−D Σ_B m_B W(r/h_A, 1): no division per pair.
+            sums.kernel_sum += b.m * kernel.w(r * na.inv_h, T::one());
+        }
+        let g_a = x_ab * kernel.dw_dr_over_r_fast(r, inv_r, na.inv_h);
+        let g_b = if VARH {
+            x_ab * (-kernel.dw_dr_over_r_fast(r, inv_r, b.inv_h))
+        } else {
+            -g_a
+        };
+        let v_ab = na.v - b.v;
+        let wt = if VOL { b.vol } else { b.m };
+        let w = g_a * wt;
+        if CORR {
+            sums.g_mat += SMatrix::from_fn(|i, k| v_ab[i] * w[k]);
+            sums.fb += mat_vec(&self.q[j], &g_b);
+        } else {
+            sums.drho += dot(&v_ab, &w);
+            sums.fb += g_b * b.wpr;
+        }
+        sums.s += w;
+        if VISC {
+            let vx = dot(&v_ab, &x_ab);
+            if vx < T::zero() {
+                let hbar = half * (na.h + b.h);
+                // μ with v_AB = v_B − v_A, x_AB = x_B − x_A: the same product.
+                let mu = hbar * vx / (r2 + self.eps2 * hbar * hbar);
+                let cbar = half * (na.c + b.c);
+                let rhobar = half * (na.rho + b.rho);
+                let pi = (-self.alpha * cbar * mu + self.beta * mu * mu) / rhobar;
+                let gbar = (g_a - g_b) * half;
+                sums.fv -= gbar * (b.m * pi);
+                sums.heat += half * b.m * pi * dot(&v_ab, &gbar);
+                *mu_max = mu_max.max(-mu);
+            }
+        }
+    }
+
+    /// Particle `a`'s rates from its sums.
+    #[inline(always)]
+    fn finish<const CORR: bool, const VOL: bool>(
+        &self,
+        a: usize,
+        sums: RateSums<T, D>,
+        mu_max: T,
+    ) -> Rate<T, D> {
+        let na = &self.nb[a];
+        let (press, mut drho) = if CORR {
+            let m_inv = &self.m_inv[a];
+            (
+                sums.fb - m_inv * (sums.s * na.pr),
+                m_inv.component_mul(&sums.g_mat).sum(),
+            )
+        } else {
+            (sums.fb - sums.s * na.pr, sums.drho)
+        };
+        let mut out = Rate::default();
+        if VOL {
+            // nb.pr holds p here: a = −(1/ρ_A) Σ V_B [...], Dρ/Dt = ρ_A Σ V_B (...).
+            out.acc = press / na.rho + sums.fv;
+            drho *= na.rho;
+            out.de = na.pr / (na.rho * na.rho) * drho + sums.heat;
+        } else {
+            out.acc = press + sums.fv;
+            out.de = na.pr * drho + sums.heat;
+        }
+        // At the floor the density stops falling; the energy keeps its pressure work.
+        let inv_hd = match D {
+            1 => na.inv_h,
+            2 => na.inv_h * na.inv_h,
+            _ => na.inv_h * na.inv_h * na.inv_h,
+        };
+        let floored = self.floor > T::zero();
+        out.rho_floor = self.floor * sums.kernel_sum * inv_hd;
+        out.drho = if floored && na.rho <= out.rho_floor && drho < T::zero() {
+            T::zero()
+        } else {
+            drho
+        };
+        out.mu = mu_max;
+        out
+    }
+}
+
+/// a · b as ((a₀ b₀ + a₁ b₁) + a₂ b₂) (the AVX2 builds' order).
+#[inline(always)]
+fn dot<T: Real, const D: usize>(a: &SVector<T, D>, b: &SVector<T, D>) -> T {
+    let mut s = a[0] * b[0];
+    for k in 1..D {
+        s += a[k] * b[k];
+    }
+    s
+}
+
+/// m x with each component as [`dot`] of a row and x.
+#[inline(always)]
+fn mat_vec<T: Real, const D: usize>(m: &SMatrix<T, D, D>, x: &SVector<T, D>) -> SVector<T, D> {
+    SVector::from_fn(|i, _| {
+        let mut s = m[(i, 0)] * x[0];
+        for k in 1..D {
+            s += m[(i, k)] * x[k];
+        }
+        s
+    })
+}
+
 
 /// M_A of Eq. (29) over particle `a`'s row `row` without the terms from outside the gas: the
 /// portable build. Like every sum of the pair loops it is taken by entry position: the row in

@@ -9,10 +9,10 @@
 //! bit. The last (up to three) entries go through the portable code into part 4. Tests compare
 //! every particle of both builds bit for bit.
 
-use super::{Nb, moment_entries};
+use super::{Nb, Rate, RateContext, RateSums, moment_entries};
 use crate::CubicSpline;
-use crate::kernel::avx2::cubic_spline_dw_dr_over_r;
-use nalgebra::{Matrix3, SMatrix};
+use crate::kernel::avx2::{cubic_spline_dw_dr_over_r, cubic_spline_w_unit};
+use nalgebra::{Matrix3, SMatrix, Vector3};
 use neighbors::Real;
 use neighbors::simd::{avx2_available, is_f64x3, same, same_slice};
 use std::any::TypeId;
@@ -130,9 +130,260 @@ fn moment_avx2(nb: &[Nb<f64, 3>], row: &[u32], a: usize) -> Matrix3<f64> {
     Matrix3::from_fn(|i, k| lane_sum(acc[i][k]) + tail[(i, k)])
 }
 
+/// `RateContext::rates` by the AVX2 build, when it applies (else `None`).
+#[inline(always)]
+pub(super) fn rates_f64x3<
+    T: Real,
+    const D: usize,
+    K: 'static,
+    const CORR: bool,
+    const VARH: bool,
+    const VISC: bool,
+    const VOL: bool,
+>(
+    ctx: &RateContext<'_, T, D, K>,
+    row: &[u32],
+    a: usize,
+) -> Option<Rate<T, D>> {
+    if !applies::<T, D, K>() {
+        return None;
+    }
+    // SAFETY: T is f64, D is 3 and K is CubicSpline (`applies`), so the two types are one and
+    // the same.
+    let ctx = unsafe {
+        &*(ctx as *const RateContext<'_, T, D, K> as *const RateContext<'_, f64, 3, CubicSpline>)
+    };
+    // SAFETY: AVX2 is present (`avx2_available` checked it at run time).
+    let r = unsafe { rates_avx2::<CORR, VARH, VISC, VOL>(ctx, row, a) };
+    same::<Rate<f64, 3>, Rate<T, D>>(&r).copied()
+}
+
+/// Scalars `OFF..OFF + 4` of four neighbours' records as registers: lane k of register i is
+/// scalar OFF + i of entry k (`Nb` is repr(C), 16 f64: x, v, m, vol | rho, h, 1/h, κ²h² | wpr,
+/// c, pr, padding).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn record4<const OFF: usize>(nb: &[Nb<f64, 3>], j: &[u32; 4]) -> [__m256d; 4] {
+    const { assert!(OFF % 4 == 0 && OFF + 4 <= 16) };
+    let c = j.map(|j| {
+        let p = &nb[j as usize] as *const Nb<f64, 3> as *const f64;
+        // SAFETY: the record is 16 contiguous f64 (repr(C), size checked in `rates_avx2`).
+        unsafe { _mm256_loadu_pd(p.add(OFF)) }
+    });
+    transpose(c)
+}
+
+/// Rows of the 4 × 4 matrix whose columns are `c`.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn transpose(c: [__m256d; 4]) -> [__m256d; 4] {
+    let t0 = _mm256_unpacklo_pd(c[0], c[1]);
+    let t1 = _mm256_unpackhi_pd(c[0], c[1]);
+    let t2 = _mm256_unpacklo_pd(c[2], c[3]);
+    let t3 = _mm256_unpackhi_pd(c[2], c[3]);
+    [
+        _mm256_permute2f128_pd::<0x20>(t0, t2),
+        _mm256_permute2f128_pd::<0x20>(t1, t3),
+        _mm256_permute2f128_pd::<0x31>(t0, t2),
+        _mm256_permute2f128_pd::<0x31>(t1, t3),
+    ]
+}
+
+/// −x, exactly (the sign bit flipped).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn neg(x: __m256d) -> __m256d {
+    _mm256_xor_pd(x, _mm256_set1_pd(-0.0))
+}
+
+/// `acc + t` in the lanes of `m`, `acc` unchanged elsewhere: acc − (−t masked to +0), which is
+/// bitwise acc + t (IEEE subtraction adds the negation) and bitwise acc where masked.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn add_where(acc: __m256d, t: __m256d, m: __m256d) -> __m256d {
+    _mm256_sub_pd(acc, _mm256_and_pd(neg(t), m))
+}
+
+/// `acc − t` in the lanes of `m`, `acc` unchanged elsewhere.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn sub_where(acc: __m256d, t: __m256d, m: __m256d) -> __m256d {
+    _mm256_sub_pd(acc, _mm256_and_pd(t, m))
+}
+
+/// ((a₀ b₀ + a₁ b₁) + a₂ b₂) lane by lane (the portable `dot`).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn dot3(a: &[__m256d; 3], b: &[__m256d; 3]) -> __m256d {
+    _mm256_add_pd(
+        _mm256_add_pd(_mm256_mul_pd(a[0], b[0]), _mm256_mul_pd(a[1], b[1])),
+        _mm256_mul_pd(a[2], b[2]),
+    )
+}
+
+/// The entries (i, k) of the four neighbours' q = P M⁻¹ (column-major, nine f64 each).
+#[inline]
+#[target_feature(enable = "avx2")]
+fn q4(q: &[Matrix3<f64>], j: &[u32; 4]) -> [[__m256d; 3]; 3] {
+    let ptr = |j: u32| q[j as usize].as_ptr();
+    // SAFETY: a Matrix3 is nine contiguous f64; the loads read 0..4 and 4..8.
+    let lo = transpose(j.map(|j| unsafe { _mm256_loadu_pd(ptr(j)) }));
+    let hi = transpose(j.map(|j| unsafe { _mm256_loadu_pd(ptr(j).add(4)) }));
+    let q22 = _mm256_setr_pd(
+        q[j[0] as usize][8],
+        q[j[1] as usize][8],
+        q[j[2] as usize][8],
+        q[j[3] as usize][8],
+    );
+    // Storage index i + 3k: 0–3 in `lo`, 4–7 in `hi`, 8 alone.
+    [
+        [lo[0], lo[3], hi[2]],
+        [lo[1], hi[0], hi[3]],
+        [lo[2], hi[1], q22],
+    ]
+}
+
+/// See `RateContext::rates` (the portable build), operation for operation.
+#[target_feature(enable = "avx2")]
+fn rates_avx2<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
+    ctx: &RateContext<'_, f64, 3, CubicSpline>,
+    row: &[u32],
+    a: usize,
+) -> Rate<f64, 3> {
+    const { assert!(size_of::<Nb<f64, 3>>() == 16 * size_of::<f64>()) };
+    let nb = ctx.nb;
+    let na = &nb[a];
+    let c = _mm256_set1_pd;
+    let zero = _mm256_setzero_pd();
+    let (half, one) = (c(0.5), c(1.0));
+    let xa = [0, 1, 2].map(|i| c(na.x[i]));
+    let va = [0, 1, 2].map(|i| c(na.v[i]));
+    let (s2a, inv_ha, ha, ca, rhoa) = (c(na.s2), c(na.inv_h), c(na.h), c(na.c), c(na.rho));
+    let (neg_alpha, beta, eps2) = (c(-ctx.alpha), c(ctx.beta), c(ctx.eps2));
+    let floored = ctx.floor > 0.0;
+    // Parts 0–3 of each sum in lane order (part 0's kernel sum starts with A's own term).
+    let mut ksum = _mm256_setr_pd(ctx.kernel_sum_init(a), 0.0, 0.0, 0.0);
+    let mut g_mat = [[zero; 3]; 3];
+    let mut drho = zero;
+    let (mut s, mut fb, mut fv) = ([zero; 3], [zero; 3], [zero; 3]);
+    let mut heat = zero;
+    let mut mu_max = zero;
+    let grouped = row.len() / 4 * 4;
+    for g in row[..grouped].chunks_exact(4) {
+        let j: &[u32; 4] = g.try_into().expect("four entries");
+        let [x0, x1, x2, v0] = record4::<0>(nb, j);
+        let d = [
+            _mm256_sub_pd(xa[0], x0),
+            _mm256_sub_pd(xa[1], x1),
+            _mm256_sub_pd(xa[2], x2),
+        ];
+        let r2 = dot3(&d, &d);
+        let [rho_b, h_b, inv_h_b, s2_b] = record4::<8>(nb, j);
+        // na.s2.max(b.s2): f64::max returns the other operand of a NaN.
+        let reach2 = if !VARH {
+            s2a
+        } else if na.s2.is_nan() {
+            s2_b
+        } else {
+            _mm256_max_pd(s2_b, s2a)
+        };
+        let inside = _mm256_cmp_pd::<_CMP_NGE_UQ>(r2, reach2);
+        if _mm256_movemask_pd(inside) == 0 {
+            continue;
+        }
+        let [v1, v2, m_b, vol_b] = record4::<4>(nb, j);
+        let [wpr_b, c_b, _, _] = record4::<12>(nb, j);
+        let r = _mm256_sqrt_pd(r2);
+        let inv_r = _mm256_div_pd(one, r);
+        if floored {
+            let w = cubic_spline_w_unit(_mm256_mul_pd(r, inv_ha));
+            ksum = add_where(ksum, _mm256_mul_pd(m_b, w), inside);
+        }
+        let dwa = cubic_spline_dw_dr_over_r(r, inv_r, inv_ha);
+        let ga = d.map(|d| _mm256_mul_pd(d, dwa));
+        let gb = if VARH {
+            let ndwb = neg(cubic_spline_dw_dr_over_r(r, inv_r, inv_h_b));
+            d.map(|d| _mm256_mul_pd(d, ndwb))
+        } else {
+            ga.map(|g| neg(g))
+        };
+        let vab = [
+            _mm256_sub_pd(va[0], v0),
+            _mm256_sub_pd(va[1], v1),
+            _mm256_sub_pd(va[2], v2),
+        ];
+        let wt = if VOL { vol_b } else { m_b };
+        let w = ga.map(|g| _mm256_mul_pd(g, wt));
+        if CORR {
+            for i in 0..3 {
+                for k in 0..3 {
+                    g_mat[i][k] = add_where(g_mat[i][k], _mm256_mul_pd(vab[i], w[k]), inside);
+                }
+            }
+            let q = q4(ctx.q, j);
+            for i in 0..3 {
+                fb[i] = add_where(fb[i], dot3(&q[i], &gb), inside);
+            }
+        } else {
+            drho = add_where(drho, dot3(&vab, &w), inside);
+            for i in 0..3 {
+                fb[i] = add_where(fb[i], _mm256_mul_pd(gb[i], wpr_b), inside);
+            }
+        }
+        for i in 0..3 {
+            s[i] = add_where(s[i], w[i], inside);
+        }
+        if VISC {
+            let vx = dot3(&vab, &d);
+            let approach = _mm256_and_pd(inside, _mm256_cmp_pd::<_CMP_LT_OQ>(vx, zero));
+            if _mm256_movemask_pd(approach) != 0 {
+                let hbar = _mm256_mul_pd(half, _mm256_add_pd(ha, h_b));
+                let mu = _mm256_div_pd(
+                    _mm256_mul_pd(hbar, vx),
+                    _mm256_add_pd(r2, _mm256_mul_pd(_mm256_mul_pd(eps2, hbar), hbar)),
+                );
+                let cbar = _mm256_mul_pd(half, _mm256_add_pd(ca, c_b));
+                let rhobar = _mm256_mul_pd(half, _mm256_add_pd(rhoa, rho_b));
+                let pi = _mm256_div_pd(
+                    _mm256_add_pd(
+                        _mm256_mul_pd(_mm256_mul_pd(neg_alpha, cbar), mu),
+                        _mm256_mul_pd(_mm256_mul_pd(beta, mu), mu),
+                    ),
+                    rhobar,
+                );
+                let gbar = [0, 1, 2].map(|i| _mm256_mul_pd(_mm256_sub_pd(ga[i], gb[i]), half));
+                let m_pi = _mm256_mul_pd(m_b, pi);
+                for i in 0..3 {
+                    fv[i] = sub_where(fv[i], _mm256_mul_pd(gbar[i], m_pi), approach);
+                }
+                let h_m_pi = _mm256_mul_pd(_mm256_mul_pd(half, m_b), pi);
+                heat = add_where(heat, _mm256_mul_pd(h_m_pi, dot3(&vab, &gbar)), approach);
+                // max(μ_max, −μ) where approaching: a NaN candidate leaves μ_max (as
+                // f64::max), a masked one is +0 ≤ μ_max.
+                mu_max = _mm256_max_pd(_mm256_and_pd(neg(mu), approach), mu_max);
+            }
+        }
+    }
+    let mut mu = lanes(mu_max).into_iter().fold(0.0, f64::max);
+    // Part 4: the last entries, as the portable build takes them.
+    let tail = ctx.entries::<CORR, VARH, VISC, VOL>(a, &row[grouped..], &mut mu);
+    let v3 = |v: &[__m256d; 3], t: &Vector3<f64>| Vector3::from_fn(|i, _| lane_sum(v[i]) + t[i]);
+    let sums = RateSums {
+        kernel_sum: lane_sum(ksum) + tail.kernel_sum,
+        g_mat: Matrix3::from_fn(|i, k| lane_sum(g_mat[i][k]) + tail.g_mat[(i, k)]),
+        drho: lane_sum(drho) + tail.drho,
+        s: v3(&s, &tail.s),
+        fb: v3(&fb, &tail.fb),
+        fv: v3(&fv, &tail.fv),
+        heat: lane_sum(heat) + tail.heat,
+    };
+    ctx.finish::<CORR, VOL>(a, sums, mu)
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::{Boundary, GasConfig, GasParticles, GasSolver, moment};
+    use super::super::{Rate, RateContext};
     use super::*;
     use crate::IdealGas;
     use nalgebra::Vector3;
@@ -191,6 +442,85 @@ mod tests {
             }
             // Both sides of the support test were compared.
             assert!(skipped > 0 && skipped < s.pairs.total(), "{skipped}");
+        }
+    }
+
+    /// Every particle's rates from both builds, bit for bit, for every combination of the
+    /// pass's switches (corrected gradients, varying smoothing lengths, viscosity, volume
+    /// form) with the density floor on and off, free and periodic (ghost entries).
+    #[test]
+    fn the_avx2_rates_equal_the_portable_ones() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this machine: only the portable build runs");
+            return;
+        }
+        fn compare<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
+            ctx: &RateContext<'_, f64, 3, CubicSpline>,
+            rows: &super::super::pairs::Pairs,
+            n: usize,
+        ) -> usize {
+            let bits = |r: &Rate<f64, 3>| {
+                [r.drho, r.acc[0], r.acc[1], r.acc[2], r.de, r.rho_floor, r.mu]
+                    .map(|x| if x.is_nan() { u64::MAX } else { x.to_bits() })
+            };
+            let mut viscous = 0;
+            for a in 0..n {
+                let row = rows.neighbors(a);
+                let portable = ctx.rates::<CORR, VARH, VISC, VOL>(row, a);
+                // SAFETY: AVX2 is present (checked by the caller).
+                let fast = unsafe { rates_avx2::<CORR, VARH, VISC, VOL>(ctx, row, a) };
+                assert_eq!(
+                    bits(&portable),
+                    bits(&fast),
+                    "particle {a}, corrected {CORR}, varying h {VARH}, viscosity {VISC}, \
+                     volume form {VOL}, floor {}",
+                    ctx.floor
+                );
+                let na = &ctx.nb[a];
+                viscous += row
+                    .iter()
+                    .filter(|&&j| {
+                        let b = &ctx.nb[j as usize];
+                        (na.v - b.v).dot(&(na.x - b.x)) < 0.0
+                    })
+                    .count();
+            }
+            viscous
+        }
+        for periodic in [false, true] {
+            let s = gas(periodic);
+            let n = s.state.len();
+            assert!(s.state.h.iter().any(|&h| h != s.state.h[0]), "h should vary");
+            for floor in [0.0, 0.5] {
+                let ctx = RateContext {
+                    kernel: &CubicSpline,
+                    nb: &s.nb,
+                    q: &s.q,
+                    m_inv: &s.m_inv,
+                    alpha: 1.0,
+                    beta: 2.0,
+                    eps2: 0.01,
+                    floor,
+                };
+                macro_rules! all {
+                    ($($c:literal $h:literal $v:literal $w:literal),*) => {
+                        $(
+                            let viscous = compare::<$c, $h, $v, $w>(&ctx, &s.pairs, n);
+                            // Both sides of the viscosity's skip were compared.
+                            let all = s.pairs.total();
+                            assert!(viscous > all / 4 && viscous < all * 3 / 4, "{viscous}");
+                        )*
+                    };
+                }
+                all!(
+                    true true true true, true true true false, true true false true,
+                    true true false false, true false true true, true false true false,
+                    true false false true, true false false false, false true true true,
+                    false true true false, false true false true, false true false false,
+                    false false true true, false false true false, false false false true,
+                    false false false false
+                );
+            }
         }
     }
 }
