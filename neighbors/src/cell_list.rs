@@ -262,6 +262,17 @@ where
         mode: SearchMode,
         out: &mut NeighborList,
     ) -> Result<(), NeighborError> {
+        self.find_rows_into(points, radius, mode, points.len(), out)
+    }
+
+    fn find_rows_into(
+        &mut self,
+        points: &[SVector<T, D>],
+        radius: Radius<'_, T>,
+        mode: SearchMode,
+        rows: usize,
+        out: &mut NeighborList,
+    ) -> Result<(), NeighborError> {
         let r_max = validate(points, radius)?;
         let grid = Grid::new(points, self.cell_sizes(r_max.to_f64()))?;
         let dense = self.bucket(points, &grid);
@@ -282,7 +293,7 @@ where
         let sorted = &self.sorted;
         let (dense_start, sparse_ids, sparse_start) =
             (&self.dense_start, &self.sparse_ids, &self.sparse_start);
-        self.builder.build(points.len(), out, |i, row| {
+        self.builder.build(rows.min(points.len()), out, |i, row| {
             let xi = &points[i];
             let x: [f64; D] = core::array::from_fn(|k| xi[k].to_f64());
             let r = pred.query_radius(i, r_max).to_f64();

@@ -63,6 +63,24 @@ pub trait NeighborSearch<T: Real, const D: usize>: Send {
         out: &mut NeighborList,
     ) -> Result<(), NeighborError>;
 
+    /// The rows of the first `rows` points only (clamped to the number of points), every point
+    /// still a candidate: the list of [`find_into`](Self::find_into) cut after row
+    /// `rows − 1`. For point sets whose tail needs no rows of its own, such as the periodic or
+    /// mirror ghosts of a particle method. The default builds every row and drops the rest;
+    /// [`CellList`](crate::CellList) builds only those asked for.
+    fn find_rows_into(
+        &mut self,
+        points: &[SVector<T, D>],
+        radius: Radius<'_, T>,
+        mode: SearchMode,
+        rows: usize,
+        out: &mut NeighborList,
+    ) -> Result<(), NeighborError> {
+        self.find_into(points, radius, mode, out)?;
+        out.truncate_rows(rows);
+        Ok(())
+    }
+
     /// Builds a new list.
     fn find(
         &mut self,
@@ -312,6 +330,22 @@ where
             #[cfg(feature = "kdtree")]
             AnySearch::KdTree(s) => s.find_into(points, radius, mode, out),
             AnySearch::BruteForce(s) => s.find_into(points, radius, mode, out),
+        }
+    }
+
+    fn find_rows_into(
+        &mut self,
+        points: &[SVector<T, D>],
+        radius: Radius<'_, T>,
+        mode: SearchMode,
+        rows: usize,
+        out: &mut NeighborList,
+    ) -> Result<(), NeighborError> {
+        match self {
+            AnySearch::CellList(s) => s.find_rows_into(points, radius, mode, rows, out),
+            #[cfg(feature = "kdtree")]
+            AnySearch::KdTree(s) => s.find_rows_into(points, radius, mode, rows, out),
+            AnySearch::BruteForce(s) => s.find_rows_into(points, radius, mode, rows, out),
         }
     }
 }

@@ -23,8 +23,7 @@ pub fn avx2_available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         static OFF: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-        let off =
-            *OFF.get_or_init(|| std::env::var_os("PDSPH_NO_SIMD").is_some_and(|v| v == "1"));
+        let off = *OFF.get_or_init(|| std::env::var_os("PDSPH_NO_SIMD").is_some_and(|v| v == "1"));
         !off && std::arch::is_x86_feature_detected!("avx2")
     }
     #[cfg(not(target_arch = "x86_64"))]

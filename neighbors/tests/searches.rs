@@ -30,6 +30,42 @@ fn one_dimensional_chain() {
 }
 
 #[test]
+fn rows_of_the_first_points_only_are_the_full_list_cut() {
+    // A rough 3D cloud with varying radii; rows for the first 40 of 64 points (the rest as
+    // ghosts are: candidates without rows), in both modes, by every search.
+    let pts: Vec<Vector3<f64>> = (0..64)
+        .map(|i| {
+            let f = |k: u64| ((i as u64 * 7919 + k * 104_729) % 1000) as f64 * 1e-3;
+            Vector3::new(f(1), f(2), f(3))
+        })
+        .collect();
+    let radii: Vec<f64> = (0..64).map(|i| 0.2 + 0.002 * i as f64).collect();
+    for mut s in all_methods::<3>() {
+        for mode in [SearchMode::Gather, SearchMode::Symmetric] {
+            let full = s.find(&pts, Radius::PerParticle(&radii), mode).unwrap();
+            let mut cut = NeighborList::new();
+            s.find_rows_into(&pts, Radius::PerParticle(&radii), mode, 40, &mut cut)
+                .unwrap();
+            assert_eq!(cut.len(), 40, "{}", s.name());
+            for i in 0..40 {
+                assert_eq!(
+                    cut.neighbors(i),
+                    full.neighbors(i),
+                    "{} {mode:?} {i}",
+                    s.name()
+                );
+            }
+            assert!(cut.total_pairs() > 0 && cut.total_pairs() < full.total_pairs());
+            // More rows than points: all of them.
+            s.find_rows_into(&pts, Radius::PerParticle(&radii), mode, 100, &mut cut)
+                .unwrap();
+            assert_eq!(cut.offsets(), full.offsets());
+            assert_eq!(cut.indices(), full.indices());
+        }
+    }
+}
+
+#[test]
 fn variable_radii_gather_versus_symmetric() {
     // Particle 0 has a large radius, the others a small one.
     let pts: Vec<Vector2<f64>> = (0..4).map(|i| Vector2::new(i as f64, 0.0)).collect();

@@ -199,10 +199,7 @@ pub(crate) mod avx2 {
         let q = _mm256_mul_pd(r, inv_h);
         // σ₃ (1/h)³ (1/h), as `Self::sigma() * inv_pow(inv_h) * inv_h`.
         let inv_h3 = _mm256_mul_pd(_mm256_mul_pd(inv_h, inv_h), inv_h);
-        let s = _mm256_mul_pd(
-            _mm256_mul_pd(c(1.0 / core::f64::consts::PI), inv_h3),
-            inv_h,
-        );
+        let s = _mm256_mul_pd(_mm256_mul_pd(c(1.0 / core::f64::consts::PI), inv_h3), inv_h);
         let inner = _mm256_mul_pd(
             _mm256_mul_pd(s, inv_h),
             _mm256_add_pd(c(-3.0), _mm256_mul_pd(c(2.25), q)),
@@ -513,11 +510,17 @@ mod tests {
                     _mm256_storeu_pd(w.as_mut_ptr(), v);
                 }
                 for i in 0..4 {
-                    let scalar =
-                        <CubicSpline as Kernel<f64, 3>>::dw_dr_over_r_fast(&k, r4[i], inv_r4[i], inv_h);
+                    let scalar = <CubicSpline as Kernel<f64, 3>>::dw_dr_over_r_fast(
+                        &k, r4[i], inv_r4[i], inv_h,
+                    );
                     assert_eq!(dw[i].to_bits(), scalar.to_bits(), "r = {}, h = {h}", r4[i]);
                     let scalar = <CubicSpline as Kernel<f64, 3>>::w(&k, r4[i] * inv_h, 1.0);
-                    assert_eq!(w[i].to_bits(), scalar.to_bits(), "w, r = {}, h = {h}", r4[i]);
+                    assert_eq!(
+                        w[i].to_bits(),
+                        scalar.to_bits(),
+                        "w, r = {}, h = {h}",
+                        r4[i]
+                    );
                 }
             }
         }

@@ -52,7 +52,11 @@
 //! supports contribute exact zeros, so the results do not depend on the skin.
 //!
 //! Everything is parallel over particles with rayon, gather-style (each particle sums its own
-//! row in list order): results are bitwise identical for any number of threads.
+//! row in a fixed order: by entry position, see `moment`): results are bitwise identical for
+//! any number of threads. For f64 in 3D with the cubic spline on x86-64 with AVX2 (detected at
+//! run time; `PDSPH_NO_SIMD=1` switches it off) the two pair loops, of the correction matrices
+//! and of the rates, run an explicit four-lane build that does the same IEEE operations in the
+//! same order, so its results are bitwise those of the portable build (module `simd`).
 
 mod boundary;
 mod burn;
@@ -560,6 +564,10 @@ impl<T: Real, const D: usize> Default for Rate<T, D> {
         }
     }
 }
+
+/// The largest ratio of the largest to the smallest search radius for which the list is built
+/// by the symmetric search (see `rebuild`).
+const SYMMETRIC_SPREAD: f64 = 1.25;
 
 /// Parallel chunk length: large enough to amortise scheduling.
 const MIN_LEN: usize = 256;
@@ -1113,13 +1121,24 @@ where
             let p = self.ghosts.position(k, &self.state.x);
             self.ext_x.push(p);
         }
+        // The list needs B ∈ N(A) when either support reaches (`pairs`). One radius: the
+        // gather rows of the real particles are that list. Radii within a factor
+        // `SYMMETRIC_SPREAD` of each other: the symmetric search of the real particles' rows
+        // (each queried with the largest radius, at most that factor cubed more candidates)
+        // gives it directly. Otherwise (a gas expanding into vacuum): gather rows of every
+        // particle, ghosts included, made symmetric by adding their transpose. All three give
+        // the same list.
+        let h_min = h.iter().fold(T::MAX, |a, &b| a.min(b));
+        let spread = band / (h_min * kappa * grow);
         if uniform {
-            self.search.find_into(
+            self.search.find_rows_into(
                 &self.ext_x,
                 Radius::Uniform(band),
                 SearchMode::Gather,
+                n,
                 &mut self.list,
             )?;
+            self.pairs.copy_rows(&self.list, n);
         } else {
             self.radii.clear();
             self.radii.extend(h.iter().map(|&hi| hi * kappa * grow));
@@ -1127,17 +1146,24 @@ where
                 let r = self.radii[self.ghosts.src[k] as usize];
                 self.radii.push(r);
             }
-            self.search.find_into(
-                &self.ext_x,
-                Radius::PerParticle(&self.radii),
-                SearchMode::Gather,
-                &mut self.list,
-            )?;
-        }
-        if uniform {
-            self.pairs.copy_rows(&self.list, n);
-        } else {
-            self.pairs.symmetrise(&self.list, n);
+            if spread <= T::c(SYMMETRIC_SPREAD) {
+                self.search.find_rows_into(
+                    &self.ext_x,
+                    Radius::PerParticle(&self.radii),
+                    SearchMode::Symmetric,
+                    n,
+                    &mut self.list,
+                )?;
+                self.pairs.copy_rows(&self.list, n);
+            } else {
+                self.search.find_into(
+                    &self.ext_x,
+                    Radius::PerParticle(&self.radii),
+                    SearchMode::Gather,
+                    &mut self.list,
+                )?;
+                self.pairs.symmetrise(&self.list, n);
+            }
         }
         self.x_built.clear();
         self.x_built.extend_from_slice(&self.state.x);
@@ -1361,11 +1387,7 @@ where
             .enumerate()
             .with_min_len(MIN_LEN)
             .for_each(|(a, (minv, q, fb))| {
-                #[cfg(target_arch = "x86_64")]
-                let fast = simd::moment_f64x3(kernel, nb, list.neighbors(a), a);
-                #[cfg(not(target_arch = "x86_64"))]
-                let fast = None;
-                let mut m = fast.unwrap_or_else(|| moment(kernel, nb, list.neighbors(a), a));
+                let mut m = moment_dispatch(kernel, nb, list.neighbors(a), a);
                 if let Some(e) = extra.get(a) {
                     m += e;
                 }
@@ -1416,12 +1438,7 @@ where
             .enumerate()
             .with_min_len(MIN_LEN)
             .for_each(|(a, out)| {
-                let row = list.neighbors(a);
-                #[cfg(target_arch = "x86_64")]
-                let fast = simd::rates_f64x3::<T, D, K, CORR, VARH, VISC, VOL>(&ctx, row, a);
-                #[cfg(not(target_arch = "x86_64"))]
-                let fast = None;
-                *out = fast.unwrap_or_else(|| ctx.rates::<CORR, VARH, VISC, VOL>(row, a));
+                *out = ctx.rates_dispatch::<CORR, VARH, VISC, VOL>(list.neighbors(a), a);
             });
     }
 }
@@ -1490,6 +1507,20 @@ impl<T: Real, const D: usize> core::ops::Add for RateSums<T, D> {
 }
 
 impl<T: Real, const D: usize, K: Kernel<T, D>> RateContext<'_, T, D, K> {
+    /// Particle `a`'s rates by the AVX2 build where it applies, else by the portable one.
+    #[inline(always)]
+    fn rates_dispatch<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
+        &self,
+        row: &[u32],
+        a: usize,
+    ) -> Rate<T, D> {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(r) = simd::rates_f64x3::<T, D, K, CORR, VARH, VISC, VOL>(self, row, a) {
+            return r;
+        }
+        self.rates::<CORR, VARH, VISC, VOL>(row, a)
+    }
+
     /// Particle `a`'s rates over its row: the portable build (the sums by entry position, as
     /// in [`moment`]).
     fn rates<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
@@ -1658,6 +1689,20 @@ fn mat_vec<T: Real, const D: usize>(m: &SMatrix<T, D, D>, x: &SVector<T, D>) -> 
     })
 }
 
+/// `moment` by the AVX2 build where it applies, else by the portable one.
+#[inline(always)]
+fn moment_dispatch<T: Real, const D: usize, K: Kernel<T, D>>(
+    kernel: &K,
+    nb: &[Nb<T, D>],
+    row: &[u32],
+    a: usize,
+) -> SMatrix<T, D, D> {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(m) = simd::moment_f64x3(kernel, nb, row, a) {
+        return m;
+    }
+    moment(kernel, nb, row, a)
+}
 
 /// M_A of Eq. (29) over particle `a`'s row `row` without the terms from outside the gas: the
 /// portable build. Like every sum of the pair loops it is taken by entry position: the row in

@@ -164,7 +164,7 @@ pub(super) fn rates_f64x3<
 #[inline]
 #[target_feature(enable = "avx2")]
 fn record4<const OFF: usize>(nb: &[Nb<f64, 3>], j: &[u32; 4]) -> [__m256d; 4] {
-    const { assert!(OFF % 4 == 0 && OFF + 4 <= 16) };
+    const { assert!(OFF.is_multiple_of(4) && OFF + 4 <= 16) };
     let c = j.map(|j| {
         let p = &nb[j as usize] as *const Nb<f64, 3> as *const f64;
         // SAFETY: the record is 16 contiguous f64 (repr(C), size checked in `rates_avx2`).
@@ -414,7 +414,10 @@ mod tests {
         }
         let mut cfg = GasConfig::default();
         if periodic {
-            cfg.boundaries = vec![Boundary::Periodic { lo: -0.05, hi: 0.75 }];
+            cfg.boundaries = vec![Boundary::Periodic {
+                lo: -0.05,
+                hi: 0.75,
+            }];
         }
         GasSolver::new(CubicSpline, IdealGas::new(1.4).unwrap(), g, cfg).unwrap()
     }
@@ -434,7 +437,11 @@ mod tests {
                 // SAFETY: AVX2 is present (checked above).
                 let fast = unsafe { moment_avx2(&s.nb, row, a) };
                 let bits = |m: &Matrix3<f64>| m.map(f64::to_bits);
-                assert_eq!(bits(&portable), bits(&fast), "particle {a}, periodic {periodic}");
+                assert_eq!(
+                    bits(&portable),
+                    bits(&fast),
+                    "particle {a}, periodic {periodic}"
+                );
                 skipped += row
                     .iter()
                     .filter(|&&j| (s.nb[a].x - s.nb[j as usize].x).norm_squared() >= s.nb[a].s2)
@@ -460,8 +467,16 @@ mod tests {
             n: usize,
         ) -> usize {
             let bits = |r: &Rate<f64, 3>| {
-                [r.drho, r.acc[0], r.acc[1], r.acc[2], r.de, r.rho_floor, r.mu]
-                    .map(|x| if x.is_nan() { u64::MAX } else { x.to_bits() })
+                [
+                    r.drho,
+                    r.acc[0],
+                    r.acc[1],
+                    r.acc[2],
+                    r.de,
+                    r.rho_floor,
+                    r.mu,
+                ]
+                .map(|x| if x.is_nan() { u64::MAX } else { x.to_bits() })
             };
             let mut viscous = 0;
             for a in 0..n {
@@ -490,7 +505,10 @@ mod tests {
         for periodic in [false, true] {
             let s = gas(periodic);
             let n = s.state.len();
-            assert!(s.state.h.iter().any(|&h| h != s.state.h[0]), "h should vary");
+            assert!(
+                s.state.h.iter().any(|&h| h != s.state.h[0]),
+                "h should vary"
+            );
             for floor in [0.0, 0.5] {
                 let ctx = RateContext {
                     kernel: &CubicSpline,
