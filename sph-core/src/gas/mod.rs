@@ -1386,8 +1386,8 @@ where
             .into_par_iter()
             .enumerate()
             .with_min_len(MIN_LEN)
-            .for_each(|(a, (minv, q, fb))| {
-                let mut m = moment_dispatch(kernel, nb, list.neighbors(a), a);
+            .for_each_init(Vec::new, |within, (a, (minv, q, fb))| {
+                let mut m = moment_dispatch(kernel, nb, list.neighbors(a), a, within);
                 if let Some(e) = extra.get(a) {
                     m += e;
                 }
@@ -1437,8 +1437,8 @@ where
             .par_iter_mut()
             .enumerate()
             .with_min_len(MIN_LEN)
-            .for_each(|(a, out)| {
-                *out = ctx.rates_dispatch::<CORR, VARH, VISC, VOL>(list.neighbors(a), a);
+            .for_each_init(Vec::new, |within, (a, out)| {
+                *out = ctx.rates_dispatch::<CORR, VARH, VISC, VOL>(list.neighbors(a), a, within);
             });
     }
 }
@@ -1513,30 +1513,48 @@ impl<T: Real, const D: usize, K: Kernel<T, D>> RateContext<'_, T, D, K> {
         &self,
         row: &[u32],
         a: usize,
+        within: &mut Vec<u32>,
     ) -> Rate<T, D> {
         #[cfg(target_arch = "x86_64")]
-        if let Some(r) = simd::rates_f64x3::<T, D, K, CORR, VARH, VISC, VOL>(self, row, a) {
+        if let Some(r) = simd::rates_f64x3::<T, D, K, CORR, VARH, VISC, VOL>(self, row, a, within) {
             return r;
         }
-        self.rates::<CORR, VARH, VISC, VOL>(row, a)
+        self.rates::<CORR, VARH, VISC, VOL>(row, a, within)
     }
 
-    /// Particle `a`'s rates over its row: the portable build (the sums by entry position, as
-    /// in [`moment`]).
+    /// Particle `a`'s rates over its row: the portable build. The sums are taken by position
+    /// among the entries within reach (see [`moment`]); `within` is scratch space.
     fn rates<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
         &self,
         row: &[u32],
         a: usize,
+        within: &mut Vec<u32>,
     ) -> Rate<T, D> {
-        let grouped = row.len() / 4 * 4;
-        let mut parts = [RateSums::zero(); 5];
+        self.within_reach::<VARH>(row, a, within);
+        let mut parts = [RateSums::zero(); 4];
         parts[0].kernel_sum = self.kernel_sum_init(a);
         let mut mu_max = T::zero();
-        for (e, &j) in row[..grouped].iter().enumerate() {
-            self.entry::<CORR, VARH, VISC, VOL>(a, j as usize, &mut parts[e % 4], &mut mu_max);
+        for (c, &j) in within.iter().enumerate() {
+            self.entry::<CORR, VARH, VISC, VOL>(a, j as usize, &mut parts[c % 4], &mut mu_max);
         }
-        parts[4] = self.entries::<CORR, VARH, VISC, VOL>(a, &row[grouped..], &mut mu_max);
         self.finish::<CORR, VOL>(a, sum_parts(parts), mu_max)
+    }
+
+    /// The entries of A's row within reach of the pair, in row order, into `within` (both
+    /// builds).
+    #[inline(always)]
+    fn within_reach<const VARH: bool>(&self, row: &[u32], a: usize, within: &mut Vec<u32>) {
+        let na = &self.nb[a];
+        compact(row, within, |b| {
+            !(norm2(&(na.x - self.nb[b].x)) >= self.reach2::<VARH>(a, b))
+        });
+    }
+
+    /// The squared reach of the pair A, B: A's support, or the larger of both (`VARH`).
+    #[inline(always)]
+    fn reach2<const VARH: bool>(&self, a: usize, b: usize) -> T {
+        let (na, b) = (&self.nb[a], &self.nb[b]);
+        if VARH { na.s2.max(b.s2) } else { na.s2 }
     }
 
     /// Part 0's kernel sum starts with A's own term m_A W(0, 1) when the floor is on.
@@ -1547,21 +1565,6 @@ impl<T: Real, const D: usize, K: Kernel<T, D>> RateContext<'_, T, D, K> {
         } else {
             T::zero()
         }
-    }
-
-    /// The sums over `entries` alone, from zero, in their order (part 4).
-    #[inline(always)]
-    fn entries<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
-        &self,
-        a: usize,
-        entries: &[u32],
-        mu_max: &mut T,
-    ) -> RateSums<T, D> {
-        let mut part = RateSums::zero();
-        for &j in entries {
-            self.entry::<CORR, VARH, VISC, VOL>(a, j as usize, &mut part, mu_max);
-        }
-        part
     }
 
     /// Entry B = `j` of A's row added to `sums` (nothing outside both supports).
@@ -1577,8 +1580,7 @@ impl<T: Real, const D: usize, K: Kernel<T, D>> RateContext<'_, T, D, K> {
         let half = T::c(0.5);
         let x_ab = na.x - b.x;
         let r2 = norm2(&x_ab);
-        let reach2 = if VARH { na.s2.max(b.s2) } else { na.s2 };
-        if r2 >= reach2 {
+        if r2 >= self.reach2::<VARH>(a, j) {
             return;
         }
         let r = r2.sqrt();
@@ -1696,34 +1698,65 @@ fn moment_dispatch<T: Real, const D: usize, K: Kernel<T, D>>(
     nb: &[Nb<T, D>],
     row: &[u32],
     a: usize,
+    within: &mut Vec<u32>,
 ) -> SMatrix<T, D, D> {
     #[cfg(target_arch = "x86_64")]
-    if let Some(m) = simd::moment_f64x3(kernel, nb, row, a) {
+    if let Some(m) = simd::moment_f64x3(kernel, nb, row, a, within) {
         return m;
     }
-    moment(kernel, nb, row, a)
+    moment(kernel, nb, row, a, within)
 }
 
 /// M_A of Eq. (29) over particle `a`'s row `row` without the terms from outside the gas: the
-/// portable build. Like every sum of the pair loops it is taken by entry position: the row in
-/// groups of four, entry k of each group into part k, the last (up to three) entries into part
-/// 4, and the parts added at the end ([`sum_parts`]). The AVX2 builds hold parts 0–3 as the
-/// four lanes of their registers, one entry per lane, so both builds are bitwise equal.
+/// portable build. Like every sum of the pair loops it is taken by position: the entries of
+/// the row within reach (here A's support) in row order, the c-th of them into part c mod 4,
+/// and the four parts added at the end ([`sum_parts`]). The AVX2 builds hold the parts as the
+/// four lanes of their registers, one entry per lane, so both builds are bitwise equal; and
+/// since only entries within reach count, the sums do not depend on the Verlet skin (the
+/// entries beyond both supports). `within` is scratch space.
 fn moment<T: Real, const D: usize, K: Kernel<T, D>>(
     kernel: &K,
     nb: &[Nb<T, D>],
     row: &[u32],
     a: usize,
+    within: &mut Vec<u32>,
 ) -> SMatrix<T, D, D> {
-    let grouped = row.len() / 4 * 4;
-    let mut parts = [SMatrix::<T, D, D>::zeros(); 5];
-    for (e, &j) in row[..grouped].iter().enumerate() {
-        if let Some(t) = moment_term(kernel, &nb[a], &nb[j as usize]) {
-            parts[e % 4] -= t;
+    let na = &nb[a];
+    within_support(nb, row, a, within);
+    let mut parts = [SMatrix::<T, D, D>::zeros(); 4];
+    for (c, &j) in within.iter().enumerate() {
+        if let Some(t) = moment_term(kernel, na, &nb[j as usize]) {
+            parts[c % 4] -= t;
         }
     }
-    parts[4] = moment_entries(kernel, nb, &row[grouped..], a);
     sum_parts(parts)
+}
+
+/// The entries of A's row within A's support, in row order, into `within` (both builds).
+#[inline(always)]
+fn within_support<T: Real, const D: usize>(
+    nb: &[Nb<T, D>],
+    row: &[u32],
+    a: usize,
+    within: &mut Vec<u32>,
+) {
+    let na = &nb[a];
+    compact(row, within, |b| !(norm2(&(na.x - nb[b].x)) >= na.s2));
+}
+
+/// The entries of `row` that `keep` (by neighbour index), in order, into `within`.
+#[inline(always)]
+fn compact(row: &[u32], within: &mut Vec<u32>, keep: impl Fn(usize) -> bool) {
+    // Branch-free: every entry is written, and the end advances past the kept ones only (the
+    // test fails for about a third of a Verlet list's entries, unpredictably).
+    within.clear();
+    within.resize(row.len(), 0);
+    let mut m = 0;
+    for &j in row {
+        within[m] = j;
+        m += usize::from(keep(j as usize));
+    }
+    within.truncate(m);
 }
 
 /// V_B (W′/r)(h_A) x_AB ⊗ x_AB, the term of M_A that B subtracts, if B is within A's support.
@@ -1744,27 +1777,10 @@ fn moment_term<T: Real, const D: usize, K: Kernel<T, D>>(
     Some(SMatrix::from_fn(|i, k| y[i] * x_ab[k]))
 }
 
-/// The part of M_A from `entries` alone, from zero, in their order.
+/// ((p₀ + p₁) + p₂) + p₃: the parts of a sum by position, added.
 #[inline(always)]
-fn moment_entries<T: Real, const D: usize, K: Kernel<T, D>>(
-    kernel: &K,
-    nb: &[Nb<T, D>],
-    entries: &[u32],
-    a: usize,
-) -> SMatrix<T, D, D> {
-    let mut part = SMatrix::<T, D, D>::zeros();
-    for &j in entries {
-        if let Some(t) = moment_term(kernel, &nb[a], &nb[j as usize]) {
-            part -= t;
-        }
-    }
-    part
-}
-
-/// (((p₀ + p₁) + p₂) + p₃) + p₄: the parts of a sum by entry position, added.
-#[inline(always)]
-fn sum_parts<X: Copy + core::ops::Add<Output = X>>(p: [X; 5]) -> X {
-    (((p[0] + p[1]) + p[2]) + p[3]) + p[4]
+fn sum_parts<X: Copy + core::ops::Add<Output = X>>(p: [X; 4]) -> X {
+    ((p[0] + p[1]) + p[2]) + p[3]
 }
 
 /// |x|² as ((x₀² + x₁²) + x₂²) (the AVX2 builds' order).

@@ -1,15 +1,17 @@
 //! The AVX2 builds of the pair loops for f64 in 3D with the cubic spline, selected at run time
 //! (`neighbors::simd`; `PDSPH_NO_SIMD=1` selects the portable build).
 //!
-//! Four row entries at a time, one per lane: the neighbours' positions gathered and transposed
-//! into component registers, the support test a mask (`!(r² ≥ κ²h²)`, NaN included, as the
-//! portable build's `continue`), the kernel in four lanes, and each sum's parts 0–3 (see
-//! `slot`) the lanes of one register. A skipped entry's term is masked to +0 after the product
-//! and subtracted (x − (+0) = x for every x, −0 included): the portable build's skip, bit for
-//! bit. The last (up to three) entries go through the portable code into part 4. Tests compare
-//! every particle of both builds bit for bit.
+//! The row first compacted to the entries within reach (the same code as the portable build's),
+//! then four of them at a time, one per lane: the neighbours' records gathered and transposed
+//! into component registers, the kernel in four lanes, and each sum's four parts (see `moment`)
+//! the lanes of one register. A last, short group's missing lanes, and the skipped lanes of the
+//! viscosity's approach test (`!(v·x < 0)`, as the portable build's skip), are masked: the term
+//! masked to +0 after the product and subtracted (x − (+0) = x for every x, −0 included), or,
+//! for a sum the portable build adds to, its negation masked and subtracted, which is bitwise
+//! x + t where it counts and x where masked. Tests compare every particle of both builds bit
+//! for bit.
 
-use super::{Nb, Rate, RateContext, RateSums, moment_entries};
+use super::{Nb, Rate, RateContext, RateSums, within_support};
 use crate::CubicSpline;
 use crate::kernel::avx2::{cubic_spline_dw_dr_over_r, cubic_spline_w_unit};
 use nalgebra::{Matrix3, SMatrix, Vector3};
@@ -31,13 +33,14 @@ pub(super) fn moment_f64x3<T: Real, const D: usize, K: 'static>(
     nb: &[Nb<T, D>],
     row: &[u32],
     a: usize,
+    within: &mut Vec<u32>,
 ) -> Option<SMatrix<T, D, D>> {
     if !applies::<T, D, K>() {
         return None;
     }
     let nb = same_slice::<_, Nb<f64, 3>>(nb)?;
     // SAFETY: AVX2 is present (`avx2_available` checked it at run time).
-    let m = unsafe { moment_avx2(nb, row, a) };
+    let m = unsafe { moment_avx2(nb, row, a, within) };
     same::<Matrix3<f64>, SMatrix<T, D, D>>(&m).copied()
 }
 
@@ -92,15 +95,29 @@ fn lane_sum(v: __m256d) -> f64 {
     ((l[0] + l[1]) + l[2]) + l[3]
 }
 
-/// See `moment` (the portable build).
+/// Group `g` of the entries within reach, as four neighbour indices (the missing ones of a
+/// last, short group replaced by `a`) and the mask of the lanes that hold an entry.
+#[inline]
 #[target_feature(enable = "avx2")]
-fn moment_avx2(nb: &[Nb<f64, 3>], row: &[u32], a: usize) -> Matrix3<f64> {
+fn group(g: &[u32], a: usize) -> ([u32; 4], __m256d) {
+    let j = std::array::from_fn(|k| g.get(k).copied().unwrap_or(a as u32));
+    let lane = _mm256_setr_epi64x(0, 1, 2, 3);
+    let valid = _mm256_cmpgt_epi64(_mm256_set1_epi64x(g.len() as i64), lane);
+    (j, _mm256_castsi256_pd(valid))
+}
+
+/// The entries of A's row within reach (A's support, or with `VARH` the larger of both), in
+/// row order, into `within`: `within_support` and `RateContext::within_reach`, four entries
+/// at a time, the same test lane by lane (`!(r² ≥ reach²)`, with reach² as f64::max gives
+/// it), the indices written branch-free.
+#[target_feature(enable = "avx2")]
+fn within_avx2<const VARH: bool>(nb: &[Nb<f64, 3>], row: &[u32], a: usize, within: &mut Vec<u32>) {
     let na = &nb[a];
     let xa = [0, 1, 2].map(|i| _mm256_set1_pd(na.x[i]));
-    let (s2a, inv_h) = (_mm256_set1_pd(na.s2), _mm256_set1_pd(na.inv_h));
-    let one = _mm256_set1_pd(1.0);
-    // Entry (i, k) of parts 0–3 in lane order.
-    let mut acc = [[_mm256_setzero_pd(); 3]; 3];
+    let s2a = _mm256_set1_pd(na.s2);
+    within.clear();
+    within.resize(row.len(), 0);
+    let mut m = 0;
     let grouped = row.len() / 4 * 4;
     for g in row[..grouped].chunks_exact(4) {
         let j: &[u32; 4] = g.try_into().expect("four entries");
@@ -110,13 +127,59 @@ fn moment_avx2(nb: &[Nb<f64, 3>], row: &[u32], a: usize) -> Matrix3<f64> {
             _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
             _mm256_mul_pd(d[2], d[2]),
         );
-        let inside = _mm256_cmp_pd::<_CMP_NGE_UQ>(r2, s2a);
-        if _mm256_movemask_pd(inside) == 0 {
-            continue;
+        let reach2 = if !VARH {
+            s2a
+        } else {
+            let s2b = gather(nb, j, |b| b.s2);
+            if na.s2.is_nan() {
+                s2b
+            } else {
+                _mm256_max_pd(s2b, s2a)
+            }
+        };
+        let bits = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NGE_UQ>(r2, reach2));
+        // m ≤ the entries seen so far, so m + 3 < row.len() here.
+        for (k, &jk) in j.iter().enumerate() {
+            within[m] = jk;
+            m += ((bits >> k) & 1) as usize;
         }
+    }
+    for &j in &row[grouped..] {
+        let b = &nb[j as usize];
+        let reach2 = if VARH { na.s2.max(b.s2) } else { na.s2 };
+        within[m] = j;
+        m += usize::from(!(super::norm2(&(na.x - b.x)) >= reach2));
+    }
+    within.truncate(m);
+}
+
+/// See `moment` (the portable build).
+#[target_feature(enable = "avx2")]
+fn moment_avx2(nb: &[Nb<f64, 3>], row: &[u32], a: usize, within: &mut Vec<u32>) -> Matrix3<f64> {
+    within_avx2::<false>(nb, row, a, within);
+    debug_assert!({
+        let mut portable = Vec::new();
+        within_support(nb, row, a, &mut portable);
+        portable == *within
+    });
+    let na = &nb[a];
+    let xa = [0, 1, 2].map(|i| _mm256_set1_pd(na.x[i]));
+    let (s2a, inv_h) = (_mm256_set1_pd(na.s2), _mm256_set1_pd(na.inv_h));
+    let one = _mm256_set1_pd(1.0);
+    // Entry (i, k) of the four parts in lane order.
+    let mut acc = [[_mm256_setzero_pd(); 3]; 3];
+    for g in within.chunks(4) {
+        let (j, valid) = group(g, a);
+        let xb = positions(nb, &j);
+        let d = [0, 1, 2].map(|i| _mm256_sub_pd(xa[i], xb[i]));
+        let r2 = _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
+            _mm256_mul_pd(d[2], d[2]),
+        );
+        let inside = _mm256_and_pd(valid, _mm256_cmp_pd::<_CMP_NGE_UQ>(r2, s2a));
         let r = _mm256_sqrt_pd(r2);
         let w = cubic_spline_dw_dr_over_r(r, _mm256_div_pd(one, r), inv_h);
-        let f = _mm256_mul_pd(w, gather(nb, j, |b| b.vol));
+        let f = _mm256_mul_pd(w, gather(nb, &j, |b| b.vol));
         let y = [0, 1, 2].map(|i| _mm256_mul_pd(d[i], f));
         for i in 0..3 {
             for k in 0..3 {
@@ -125,9 +188,7 @@ fn moment_avx2(nb: &[Nb<f64, 3>], row: &[u32], a: usize) -> Matrix3<f64> {
             }
         }
     }
-    // Part 4: the last entries, as the portable build takes them.
-    let tail = moment_entries(&CubicSpline, nb, &row[grouped..], a);
-    Matrix3::from_fn(|i, k| lane_sum(acc[i][k]) + tail[(i, k)])
+    Matrix3::from_fn(|i, k| lane_sum(acc[i][k]))
 }
 
 /// `RateContext::rates` by the AVX2 build, when it applies (else `None`).
@@ -144,6 +205,7 @@ pub(super) fn rates_f64x3<
     ctx: &RateContext<'_, T, D, K>,
     row: &[u32],
     a: usize,
+    within: &mut Vec<u32>,
 ) -> Option<Rate<T, D>> {
     if !applies::<T, D, K>() {
         return None;
@@ -154,7 +216,7 @@ pub(super) fn rates_f64x3<
         &*(ctx as *const RateContext<'_, T, D, K> as *const RateContext<'_, f64, 3, CubicSpline>)
     };
     // SAFETY: AVX2 is present (`avx2_available` checked it at run time).
-    let r = unsafe { rates_avx2::<CORR, VARH, VISC, VOL>(ctx, row, a) };
+    let r = unsafe { rates_avx2::<CORR, VARH, VISC, VOL>(ctx, row, a, within) };
     same::<Rate<f64, 3>, Rate<T, D>>(&r).copied()
 }
 
@@ -249,8 +311,15 @@ fn rates_avx2<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: b
     ctx: &RateContext<'_, f64, 3, CubicSpline>,
     row: &[u32],
     a: usize,
+    within: &mut Vec<u32>,
 ) -> Rate<f64, 3> {
     const { assert!(size_of::<Nb<f64, 3>>() == 16 * size_of::<f64>()) };
+    within_avx2::<VARH>(ctx.nb, row, a, within);
+    debug_assert!({
+        let mut portable = Vec::new();
+        ctx.within_reach::<VARH>(row, a, &mut portable);
+        portable == *within
+    });
     let nb = ctx.nb;
     let na = &nb[a];
     let c = _mm256_set1_pd;
@@ -268,9 +337,9 @@ fn rates_avx2<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: b
     let (mut s, mut fb, mut fv) = ([zero; 3], [zero; 3], [zero; 3]);
     let mut heat = zero;
     let mut mu_max = zero;
-    let grouped = row.len() / 4 * 4;
-    for g in row[..grouped].chunks_exact(4) {
-        let j: &[u32; 4] = g.try_into().expect("four entries");
+    for g in within.chunks(4) {
+        let (j, valid) = group(g, a);
+        let j = &j;
         let [x0, x1, x2, v0] = record4::<0>(nb, j);
         let d = [
             _mm256_sub_pd(xa[0], x0),
@@ -287,10 +356,7 @@ fn rates_avx2<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: b
         } else {
             _mm256_max_pd(s2_b, s2a)
         };
-        let inside = _mm256_cmp_pd::<_CMP_NGE_UQ>(r2, reach2);
-        if _mm256_movemask_pd(inside) == 0 {
-            continue;
-        }
+        let inside = _mm256_and_pd(valid, _mm256_cmp_pd::<_CMP_NGE_UQ>(r2, reach2));
         let [v1, v2, m_b, vol_b] = record4::<4>(nb, j);
         let [wpr_b, c_b, _, _] = record4::<12>(nb, j);
         let r = _mm256_sqrt_pd(r2);
@@ -364,18 +430,16 @@ fn rates_avx2<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: b
             }
         }
     }
-    let mut mu = lanes(mu_max).into_iter().fold(0.0, f64::max);
-    // Part 4: the last entries, as the portable build takes them.
-    let tail = ctx.entries::<CORR, VARH, VISC, VOL>(a, &row[grouped..], &mut mu);
-    let v3 = |v: &[__m256d; 3], t: &Vector3<f64>| Vector3::from_fn(|i, _| lane_sum(v[i]) + t[i]);
+    let mu = lanes(mu_max).into_iter().fold(0.0, f64::max);
+    let v3 = |v: &[__m256d; 3]| Vector3::from_fn(|i, _| lane_sum(v[i]));
     let sums = RateSums {
-        kernel_sum: lane_sum(ksum) + tail.kernel_sum,
-        g_mat: Matrix3::from_fn(|i, k| lane_sum(g_mat[i][k]) + tail.g_mat[(i, k)]),
-        drho: lane_sum(drho) + tail.drho,
-        s: v3(&s, &tail.s),
-        fb: v3(&fb, &tail.fb),
-        fv: v3(&fv, &tail.fv),
-        heat: lane_sum(heat) + tail.heat,
+        kernel_sum: lane_sum(ksum),
+        g_mat: Matrix3::from_fn(|i, k| lane_sum(g_mat[i][k])),
+        drho: lane_sum(drho),
+        s: v3(&s),
+        fb: v3(&fb),
+        fv: v3(&fv),
+        heat: lane_sum(heat),
     };
     ctx.finish::<CORR, VOL>(a, sums, mu)
 }
@@ -433,9 +497,9 @@ mod tests {
             let mut skipped = 0;
             for a in 0..s.state.len() {
                 let row = s.pairs.neighbors(a);
-                let portable = moment(&CubicSpline, &s.nb, row, a);
+                let portable = moment(&CubicSpline, &s.nb, row, a, &mut Vec::new());
                 // SAFETY: AVX2 is present (checked above).
-                let fast = unsafe { moment_avx2(&s.nb, row, a) };
+                let fast = unsafe { moment_avx2(&s.nb, row, a, &mut Vec::new()) };
                 let bits = |m: &Matrix3<f64>| m.map(f64::to_bits);
                 assert_eq!(
                     bits(&portable),
@@ -481,9 +545,10 @@ mod tests {
             let mut viscous = 0;
             for a in 0..n {
                 let row = rows.neighbors(a);
-                let portable = ctx.rates::<CORR, VARH, VISC, VOL>(row, a);
+                let portable = ctx.rates::<CORR, VARH, VISC, VOL>(row, a, &mut Vec::new());
                 // SAFETY: AVX2 is present (checked by the caller).
-                let fast = unsafe { rates_avx2::<CORR, VARH, VISC, VOL>(ctx, row, a) };
+                let fast =
+                    unsafe { rates_avx2::<CORR, VARH, VISC, VOL>(ctx, row, a, &mut Vec::new()) };
                 assert_eq!(
                     bits(&portable),
                     bits(&fast),
