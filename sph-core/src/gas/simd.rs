@@ -8,8 +8,8 @@
 //! viscosity's approach test (`!(v·x < 0)`, as the portable build's skip), are masked: the term
 //! masked to +0 after the product and subtracted (x − (+0) = x for every x, −0 included), or,
 //! for a sum the portable build adds to, its negation masked and subtracted, which is bitwise
-//! x + t where it counts and x where masked. Tests compare every particle of both builds bit
-//! for bit.
+//! x + t where it counts (up to the sign bit of a NaN t) and x where masked. Tests compare every
+//! particle of both builds bit for bit (NaN as NaN).
 
 use super::{Nb, Rate, RateContext, RateSums, within_support};
 use crate::CubicSpline;
@@ -50,9 +50,10 @@ pub(super) fn moment_f64x3<T: Real, const D: usize, K: 'static>(
 fn positions(nb: &[Nb<f64, 3>], j: &[u32; 4]) -> [__m256d; 3] {
     // x₀ x₁ x₂ v₀ of each (repr(C): x then v).
     let c = j.map(|j| {
-        let p = &nb[j as usize];
-        // SAFETY: four f64 from the start of a repr(C) record that holds at least six.
-        unsafe { _mm256_loadu_pd(p.x.as_ptr()) }
+        // The pointer of the whole record (not of its field x, which covers three f64 only).
+        let p = &nb[j as usize] as *const Nb<f64, 3> as *const f64;
+        // SAFETY: four f64 from the start of a repr(C) record of sixteen.
+        unsafe { _mm256_loadu_pd(p) }
     });
     let t0 = _mm256_unpacklo_pd(c[0], c[1]);
     let t1 = _mm256_unpackhi_pd(c[0], c[1]);
@@ -259,7 +260,8 @@ fn neg(x: __m256d) -> __m256d {
 }
 
 /// `acc + t` in the lanes of `m`, `acc` unchanged elsewhere: acc − (−t masked to +0), which is
-/// bitwise acc + t (IEEE subtraction adds the negation) and bitwise acc where masked.
+/// bitwise acc + t (IEEE subtraction adds the negation; a NaN t comes out with its sign bit
+/// flipped, which no result depends on) and bitwise acc where masked.
 #[inline]
 #[target_feature(enable = "avx2")]
 fn add_where(acc: __m256d, t: __m256d, m: __m256d) -> __m256d {
