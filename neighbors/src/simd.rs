@@ -59,6 +59,44 @@ pub fn same_slice_mut<A: 'static, B: 'static>(a: &mut [A]) -> Option<&mut [B]> {
     (TypeId::of::<A>() == TypeId::of::<B>()).then(|| unsafe { &mut *(a as *mut [A] as *mut [B]) })
 }
 
+/// Four-lane shuffles shared by the AVX2 builds.
+#[cfg(target_arch = "x86_64")]
+pub mod avx2 {
+    use std::arch::x86_64::*;
+
+    /// Rows of the 4 × 4 matrix whose columns are `c`: lane k of row i is lane i of `c[k]`
+    /// (four vectors into component registers, or back).
+    ///
+    /// # Safety
+    /// Outside a function with AVX2 enabled, the CPU must have AVX2 ([`super::avx2_available`]).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub fn transpose(c: [__m256d; 4]) -> [__m256d; 4] {
+        let t0 = _mm256_unpacklo_pd(c[0], c[1]);
+        let t1 = _mm256_unpackhi_pd(c[0], c[1]);
+        let t2 = _mm256_unpacklo_pd(c[2], c[3]);
+        let t3 = _mm256_unpackhi_pd(c[2], c[3]);
+        [
+            _mm256_permute2f128_pd::<0x20>(t0, t2),
+            _mm256_permute2f128_pd::<0x20>(t1, t3),
+            _mm256_permute2f128_pd::<0x31>(t0, t2),
+            _mm256_permute2f128_pd::<0x31>(t1, t3),
+        ]
+    }
+
+    /// Rows 0–2 of [`transpose`]: components 0–2 of four vectors.
+    ///
+    /// # Safety
+    /// As for [`transpose`].
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub fn rows3(c: [__m256d; 4]) -> [__m256d; 3] {
+        // Inlined, the fourth row's shuffle is dead code and goes.
+        let [r0, r1, r2, _] = transpose(c);
+        [r0, r1, r2]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -74,5 +112,36 @@ mod tests {
         *same_mut::<f64, f64>(&mut v[0]).unwrap() = 4.0;
         assert_eq!(v, [4.0, 3.0]);
         assert!(same_slice_mut::<f64, u64>(&mut v).is_none());
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn transposes_swap_vectors_and_components() {
+        use std::arch::x86_64::*;
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let m: [[f64; 4]; 4] =
+            std::array::from_fn(|k| std::array::from_fn(|i| (10 * k + i) as f64));
+        let mut out = [[0.0; 4]; 4];
+        let mut out3 = [[0.0; 4]; 3];
+        // SAFETY: AVX2 is present (checked above); four f64 per load and store.
+        unsafe {
+            let c = m.map(|v| _mm256_loadu_pd(v.as_ptr()));
+            for (o, r) in out.iter_mut().zip(avx2::transpose(c)) {
+                _mm256_storeu_pd(o.as_mut_ptr(), r);
+            }
+            for (o, r) in out3.iter_mut().zip(avx2::rows3(c)) {
+                _mm256_storeu_pd(o.as_mut_ptr(), r);
+            }
+        }
+        for i in 0..4 {
+            for k in 0..4 {
+                assert_eq!(out[i][k], m[k][i]);
+                if i < 3 {
+                    assert_eq!(out3[i][k], m[k][i]);
+                }
+            }
+        }
     }
 }

@@ -218,6 +218,7 @@ mod avx2 {
     use super::{BondLoop, Lanes, pair_means, viscous_pressure};
     use crate::simd::avx2::{lanes3, load4, splat};
     use nalgebra::Vector3;
+    use neighbors::simd::avx2::{rows3, transpose};
     use std::arch::x86_64::*;
 
     #[inline]
@@ -241,37 +242,6 @@ mod avx2 {
         let t = _mm256_mul_pd(load(&c[0]), splat::<0x00>(x));
         let t = _mm256_add_pd(t, _mm256_mul_pd(load(&c[1]), splat::<0x55>(x)));
         _mm256_add_pd(t, _mm256_mul_pd(load(&c[2]), splat::<0xAA>(x)))
-    }
-
-    /// Rows 0–3 of the 4 × 4 matrix whose columns are `c`: row i holds lane i of each.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn transpose(c: [__m256d; 4]) -> [__m256d; 4] {
-        let t0 = _mm256_unpacklo_pd(c[0], c[1]);
-        let t1 = _mm256_unpackhi_pd(c[0], c[1]);
-        let t2 = _mm256_unpacklo_pd(c[2], c[3]);
-        let t3 = _mm256_unpackhi_pd(c[2], c[3]);
-        [
-            _mm256_permute2f128_pd::<0x20>(t0, t2),
-            _mm256_permute2f128_pd::<0x20>(t1, t3),
-            _mm256_permute2f128_pd::<0x31>(t0, t2),
-            _mm256_permute2f128_pd::<0x31>(t1, t3),
-        ]
-    }
-
-    /// Rows 0–2 of the 4 × 4 matrix whose columns are `c`: component j of four vectors.
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn rows3(c: [__m256d; 4]) -> [__m256d; 3] {
-        let t0 = _mm256_unpacklo_pd(c[0], c[1]);
-        let t1 = _mm256_unpackhi_pd(c[0], c[1]);
-        let t2 = _mm256_unpacklo_pd(c[2], c[3]);
-        let t3 = _mm256_unpackhi_pd(c[2], c[3]);
-        [
-            _mm256_permute2f128_pd::<0x20>(t0, t2),
-            _mm256_permute2f128_pd::<0x20>(t1, t3),
-            _mm256_permute2f128_pd::<0x31>(t0, t2),
-        ]
     }
 
     /// (a₀ b₀ + a₁ b₁) + a₂ b₂ lane by lane, of vectors held as component rows (`rows3`):

@@ -16,6 +16,7 @@ use crate::CubicSpline;
 use crate::kernel::avx2::{cubic_spline_dw_dr_over_r, cubic_spline_w_unit};
 use nalgebra::{Matrix3, SMatrix, Vector3};
 use neighbors::Real;
+use neighbors::simd::avx2::{rows3, transpose};
 use neighbors::simd::{avx2_available, is_f64x3, same, same_slice};
 use std::any::TypeId;
 use std::arch::x86_64::*;
@@ -55,15 +56,7 @@ fn positions(nb: &[Nb<f64, 3>], j: &[u32; 4]) -> [__m256d; 3] {
         // SAFETY: four f64 from the start of a repr(C) record of sixteen.
         unsafe { _mm256_loadu_pd(p) }
     });
-    let t0 = _mm256_unpacklo_pd(c[0], c[1]);
-    let t1 = _mm256_unpackhi_pd(c[0], c[1]);
-    let t2 = _mm256_unpacklo_pd(c[2], c[3]);
-    let t3 = _mm256_unpackhi_pd(c[2], c[3]);
-    [
-        _mm256_permute2f128_pd::<0x20>(t0, t2),
-        _mm256_permute2f128_pd::<0x20>(t1, t3),
-        _mm256_permute2f128_pd::<0x31>(t0, t2),
-    ]
+    rows3(c)
 }
 
 /// One scalar field of four neighbours as a register (lane k: entry k).
@@ -234,22 +227,6 @@ fn record4<const OFF: usize>(nb: &[Nb<f64, 3>], j: &[u32; 4]) -> [__m256d; 4] {
         unsafe { _mm256_loadu_pd(p.add(OFF)) }
     });
     transpose(c)
-}
-
-/// Rows of the 4 × 4 matrix whose columns are `c`.
-#[inline]
-#[target_feature(enable = "avx2")]
-fn transpose(c: [__m256d; 4]) -> [__m256d; 4] {
-    let t0 = _mm256_unpacklo_pd(c[0], c[1]);
-    let t1 = _mm256_unpackhi_pd(c[0], c[1]);
-    let t2 = _mm256_unpacklo_pd(c[2], c[3]);
-    let t3 = _mm256_unpackhi_pd(c[2], c[3]);
-    [
-        _mm256_permute2f128_pd::<0x20>(t0, t2),
-        _mm256_permute2f128_pd::<0x20>(t1, t3),
-        _mm256_permute2f128_pd::<0x31>(t0, t2),
-        _mm256_permute2f128_pd::<0x31>(t1, t3),
-    ]
 }
 
 /// −x, exactly (the sign bit flipped).
