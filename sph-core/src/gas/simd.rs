@@ -16,7 +16,7 @@ use crate::CubicSpline;
 use crate::kernel::avx2::{cubic_spline_dw_dr_over_r, cubic_spline_w_unit};
 use nalgebra::{Matrix3, SMatrix, Vector3};
 use neighbors::Real;
-use neighbors::simd::avx2::{rows3, transpose};
+use neighbors::simd::avx2::transpose;
 use neighbors::simd::{avx2_available, is_f64x3, same, same_slice};
 use std::any::TypeId;
 use std::arch::x86_64::*;
@@ -43,20 +43,6 @@ pub(super) fn moment_f64x3<T: Real, const D: usize, K: 'static>(
     // SAFETY: AVX2 is present (`avx2_available` checked it at run time).
     let m = unsafe { moment_avx2(nb, row, a, within) };
     same::<Matrix3<f64>, SMatrix<T, D, D>>(&m).copied()
-}
-
-/// x of four neighbours as component registers: lane k of register i is x_i of entry k.
-#[inline]
-#[target_feature(enable = "avx2")]
-fn positions(nb: &[Nb<f64, 3>], j: &[u32; 4]) -> [__m256d; 3] {
-    // x₀ x₁ x₂ v₀ of each (repr(C): x then v).
-    let c = j.map(|j| {
-        // The pointer of the whole record (not of its field x, which covers three f64 only).
-        let p = &nb[j as usize] as *const Nb<f64, 3> as *const f64;
-        // SAFETY: four f64 from the start of a repr(C) record of sixteen.
-        unsafe { _mm256_loadu_pd(p) }
-    });
-    rows3(c)
 }
 
 /// One scalar field of four neighbours as a register (lane k: entry k).
@@ -115,7 +101,8 @@ fn within_avx2<const VARH: bool>(nb: &[Nb<f64, 3>], row: &[u32], a: usize, withi
     let grouped = row.len() / 4 * 4;
     for g in row[..grouped].chunks_exact(4) {
         let j: &[u32; 4] = g.try_into().expect("four entries");
-        let xb = positions(nb, j);
+        let [x0, x1, x2, _] = record4::<0>(nb, j);
+        let xb = [x0, x1, x2];
         let d = [0, 1, 2].map(|i| _mm256_sub_pd(xa[i], xb[i]));
         let r2 = _mm256_add_pd(
             _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
@@ -164,7 +151,8 @@ fn moment_avx2(nb: &[Nb<f64, 3>], row: &[u32], a: usize, within: &mut Vec<u32>) 
     let mut acc = [[_mm256_setzero_pd(); 3]; 3];
     for g in within.chunks(4) {
         let (j, valid) = group(g, a);
-        let xb = positions(nb, &j);
+        let [x0, x1, x2, _] = record4::<0>(nb, &j);
+        let xb = [x0, x1, x2];
         let d = [0, 1, 2].map(|i| _mm256_sub_pd(xa[i], xb[i]));
         let r2 = _mm256_add_pd(
             _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
@@ -221,9 +209,10 @@ pub(super) fn rates_f64x3<
 #[target_feature(enable = "avx2")]
 fn record4<const OFF: usize>(nb: &[Nb<f64, 3>], j: &[u32; 4]) -> [__m256d; 4] {
     const { assert!(OFF.is_multiple_of(4) && OFF + 4 <= 16) };
+    const { assert!(size_of::<Nb<f64, 3>>() == 16 * size_of::<f64>()) };
     let c = j.map(|j| {
         let p = &nb[j as usize] as *const Nb<f64, 3> as *const f64;
-        // SAFETY: the record is 16 contiguous f64 (repr(C), size checked in `rates_avx2`).
+        // SAFETY: the record is 16 contiguous f64 (repr(C), size checked above).
         unsafe { _mm256_loadu_pd(p.add(OFF)) }
     });
     transpose(c)
@@ -292,7 +281,6 @@ fn rates_avx2<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: b
     a: usize,
     within: &mut Vec<u32>,
 ) -> Rate<f64, 3> {
-    const { assert!(size_of::<Nb<f64, 3>>() == 16 * size_of::<f64>()) };
     within_avx2::<VARH>(ctx.nb, row, a, within);
     debug_assert!({
         let mut portable = Vec::new();
