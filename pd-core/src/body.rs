@@ -258,12 +258,15 @@ where
         points.extend_from_slice(&images.reference);
         let mut horizons = body.horizon.clone();
         horizons.extend(images.source.iter().map(|&s| body.horizon[s as usize]));
-        let mut list = search.find(
+        // Rows for the particles only: the images take part in bonds but have none of their own.
+        let mut list = NeighborList::new();
+        search.find_rows_into(
             &points,
             Radius::PerParticle(&horizons),
             SearchMode::Symmetric,
+            n,
+            &mut list,
         )?;
-        list.truncate_rows(n);
         let volume = |b: usize| {
             if b < n {
                 body.volume[b]

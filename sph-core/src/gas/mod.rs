@@ -1128,17 +1128,8 @@ where
         // gives it directly. Otherwise (a gas expanding into vacuum): gather rows of every
         // particle, ghosts included, made symmetric by adding their transpose. All three give
         // the same list.
-        let h_min = h.iter().fold(T::MAX, |a, &b| a.min(b));
-        let spread = band / (h_min * kappa * grow);
-        if uniform {
-            self.search.find_rows_into(
-                &self.ext_x,
-                Radius::Uniform(band),
-                SearchMode::Gather,
-                n,
-                &mut self.list,
-            )?;
-            self.pairs.copy_rows(&self.list, n);
+        let (radius, symmetric) = if uniform {
+            (Radius::Uniform(band), false)
         } else {
             self.radii.clear();
             self.radii.extend(h.iter().map(|&hi| hi * kappa * grow));
@@ -1146,24 +1137,24 @@ where
                 let r = self.radii[self.ghosts.src[k] as usize];
                 self.radii.push(r);
             }
-            if spread <= T::c(SYMMETRIC_SPREAD) {
-                self.search.find_rows_into(
-                    &self.ext_x,
-                    Radius::PerParticle(&self.radii),
-                    SearchMode::Symmetric,
-                    n,
-                    &mut self.list,
-                )?;
-                self.pairs.copy_rows(&self.list, n);
-            } else {
-                self.search.find_into(
-                    &self.ext_x,
-                    Radius::PerParticle(&self.radii),
-                    SearchMode::Gather,
-                    &mut self.list,
-                )?;
-                self.pairs.symmetrise(&self.list, n);
-            }
+            let h_min = h.iter().fold(T::MAX, |a, &b| a.min(b));
+            let spread = band / (h_min * kappa * grow);
+            (
+                Radius::PerParticle(&self.radii),
+                spread <= T::c(SYMMETRIC_SPREAD),
+            )
+        };
+        let (mode, rows) = match (uniform, symmetric) {
+            (true, _) => (SearchMode::Gather, n),
+            (false, true) => (SearchMode::Symmetric, n),
+            (false, false) => (SearchMode::Gather, n + g),
+        };
+        self.search
+            .find_rows_into(&self.ext_x, radius, mode, rows, &mut self.list)?;
+        if uniform || symmetric {
+            self.pairs.copy_rows(&self.list, n);
+        } else {
+            self.pairs.symmetrise(&self.list, n);
         }
         self.x_built.clear();
         self.x_built.extend_from_slice(&self.state.x);
