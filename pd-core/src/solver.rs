@@ -1153,12 +1153,25 @@ where
     }
 
     fn account_energy(&mut self, dt: T) {
+        self.account_work(Some(dt));
+    }
+
+    /// The energy budget of one step: the works of the loads, of the constraints' reactions and
+    /// of the stress over the step's displacement increment `du` (trapezoidal in the forces),
+    /// the stabilisation energy of the current state and, for a dynamic step of length `dt`,
+    /// the viscous and damping dissipation and the kinetic energy. A static step (`None`: a
+    /// committed load step of the quasi-static or relaxation solver) has no velocity: its
+    /// kinetic energy is zero and it dissipates nothing by viscosity or damping.
+    fn account_work(&mut self, dt: Option<T>) {
         let vol = &self.body.volume;
         let mut e = self.energies;
         let (mut ext, mut con, mut work, mut plastic, mut visc, mut stab, mut damp) =
             (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         let mut coupled = 0.0;
-        let c = self.options.damping.map(|c| c.to_f64()).unwrap_or(0.0);
+        let c = match dt {
+            Some(_) => self.options.damping.map(|c| c.to_f64()).unwrap_or(0.0),
+            None => 0.0,
+        };
         for a in 0..vol.len() {
             let va = vol[a].to_f64();
             let du = self.du[a];
@@ -1177,7 +1190,7 @@ where
             plastic += va * self.step_work[a].1.to_f64();
             visc += va * self.step_force_energy[a].0.to_f64();
             stab += va * self.step_force_energy[a].1.to_f64();
-            if c > 0.0 {
+            if let (Some(dt), true) = (dt, c > 0.0) {
                 // Power c ρ₀ |v|² at the mid-step velocity Δu/Δt.
                 let v = du / dt;
                 damp += va * c * self.body.density[a].to_f64() * v.norm_squared().to_f64();
@@ -1188,11 +1201,15 @@ where
         e.coupling_work += coupled;
         e.internal_work += work;
         e.plastic_dissipation += plastic;
-        e.viscous_dissipation += visc * dt.to_f64();
-        e.damping_dissipation += damp * dt.to_f64();
+        if let Some(dt) = dt {
+            e.viscous_dissipation += visc * dt.to_f64();
+            e.damping_dissipation += damp * dt.to_f64();
+            e.kinetic = self.kinetic_energy();
+        } else {
+            e.kinetic = 0.0;
+        }
         e.stabilization = stab;
         e.contact = self.contact.energy;
-        e.kinetic = self.kinetic_energy();
         self.energies = e;
     }
 

@@ -458,3 +458,110 @@ fn a_load_step_newton_cannot_take_is_relaxed() {
         assert!(err < 8.3e-4, "error {err} against the exact stretch");
     }
 }
+
+/// The energy budget of the static solvers (each committed load step adds the works of the
+/// loads and of the constraints' reactions, trapezoidal in the forces, and the stress work of
+/// its material step). A linear elastic column, so Clapeyron's theorem gives the answer:
+///
+/// - under the top pressure, ten increments of a linear ramp: the load work is
+///   ½ Σ V b·u = −½ Σ V L·u at the end (equilibrium), the strain energy equals it, nothing is
+///   dissipated, and the kinetic energy is zero;
+/// - pushed down by d by the top layer's prescribed velocity (no load): the reactions' work
+///   is ½ R d (R the force the constraint carries at the end) and equals the strain energy
+///   plus the stabilisation energy (zero-energy-mode control is on, see below). The strain
+///   energy is 2.9 % (measured; bound 5 %) off the uniform uniaxial strain's ½ M ε² V
+///   (ε = d / z_top): the free top surface, where the incomplete families make the
+///   equilibrium non-uniform (no consistent traction balances them here), so that bound is a
+///   sanity check, not the test.
+///
+/// Bound 1e-5 relative: the geometric non-linearity of the response is of the order of the
+/// strain (p/M = 4e-6 here; ε = 1e-5 in the second case), the trapezoid rule is exact for a
+/// linear one, and the Newton tolerance (1e-10) is far below.
+#[test]
+fn the_static_energy_budget_closes() {
+    let model = LinearElastic::<f64>::new(98454200.0, 0.25).unwrap();
+    let m = p_wave_modulus(98_454_200.0, 0.25);
+    let ramp = TimeFunction::Ramp {
+        duration: 1.0,
+        cosine: false,
+    };
+    let opts = QuasiStatic {
+        increments: 10,
+        tolerance: 1e-10,
+        ..QuasiStatic::default()
+    };
+    let mut s = column_under::<f64, _>(model, ramp.clone(), PRESSURE, Options::bare(3));
+    s.solve_quasi_static(&opts, 1.0, |_| {}).unwrap();
+    let e = *s.energies();
+    let clapeyron: f64 = -0.5
+        * s.body()
+            .volume
+            .iter()
+            .zip(s.internal_force())
+            .zip(s.displacement())
+            .map(|((v, l), u)| v * l.dot(u))
+            .sum::<f64>();
+    let (load_err, strain_err) = (
+        (e.external_work - clapeyron).abs() / clapeyron,
+        (e.strain() - clapeyron).abs() / clapeyron,
+    );
+    println!(
+        "pressure: load work {:.6e} J, strain energy {:.6e} J, ½ Σ V b·u {clapeyron:.6e} J; errors {load_err:.1e}, {strain_err:.1e}; balance {:.1e} J",
+        e.external_work,
+        e.strain(),
+        e.balance()
+    );
+    assert!(clapeyron > 0.0);
+    assert!(load_err < 1e-5, "load work error {load_err}");
+    assert!(strain_err < 1e-5, "strain energy error {strain_err}");
+    assert_eq!(
+        (e.kinetic, e.plastic_dissipation, e.constraint_work),
+        (0.0, 0.0, 0.0)
+    );
+
+    // Displacement control: the top layer (z = 1.55 m) moved down by d over the ramp. With
+    // zero-energy-mode control, which is zero for the affine answer: the bare column's
+    // tangent is singular in its hourglass modes and the first increment, which moves the top
+    // layer alone, excites one (measured: u_z alternating from +5.2 d to −6.5 d between
+    // layers, with 0.43 of the strain energy).
+    let mut o = Options::bare(3);
+    o.stabilization = Some(Stabilization { coefficient: 0.05 });
+    let mut s = column_under::<f64, _>(model, ramp.clone(), 0.0, o);
+    let z_top = HEIGHT - 0.5 * DX;
+    let d = 1e-5 * z_top;
+    let top: Vec<u32> = (0..s.body().len() as u32)
+        .filter(|&i| s.body().reference[i as usize].z > z_top - 1e-9)
+        .collect();
+    assert_eq!(top.len(), 16);
+    s.add_constraint(pd_core::Constraint {
+        particles: top.clone(),
+        components: [false, false, true],
+        velocity: SVector::<f64, 3>::new(0.0, 0.0, -d),
+        time: TimeFunction::Constant,
+    })
+    .unwrap();
+    s.solve_quasi_static(&opts, 1.0, |_| {}).unwrap();
+    let e = *s.energies();
+    let clapeyron = -0.5 * s.reaction_force(&top).z * d;
+    let eps = d / z_top;
+    let uniform = 0.5 * m * eps * eps * 0.4 * 0.4 * HEIGHT;
+    let (work_err, stored_err, uniform_err) = (
+        (e.constraint_work - clapeyron).abs() / clapeyron,
+        (e.strain() + e.stabilization - clapeyron).abs() / clapeyron,
+        (e.strain() - uniform).abs() / uniform,
+    );
+    println!(
+        "displacement: reactions' work {:.6e} J, ½ R d {clapeyron:.6e} J, strain {:.6e} + stabilisation {:.3e} J; errors {work_err:.1e}, {stored_err:.1e}; against ½ M ε² V {uniform:.6e} J: {uniform_err:.1e}",
+        e.constraint_work,
+        e.strain(),
+        e.stabilization
+    );
+    assert!(clapeyron > 0.0);
+    assert!(work_err < 1e-5, "reactions' work error {work_err}");
+    assert!(stored_err < 1e-5, "stored energy error {stored_err}");
+    assert!(
+        uniform_err < 0.05,
+        "strain energy {uniform_err} off the uniform strain's"
+    );
+    assert_eq!((e.kinetic, e.external_work), (0.0, 0.0));
+}

@@ -664,6 +664,8 @@ where
         let t_prev = self.time;
         let t_mid = 0.5 * (t_prev + t);
         self.time = t;
+        // The loads at the start of the step, for the work of the step when it is committed.
+        self.body_force_old.copy_from_slice(&self.body_force);
         self.update_body_force();
         let dt = T::c(t - t_prev);
         let mut u = self.u[..self.n].to_vec();
@@ -678,7 +680,8 @@ where
         u
     }
 
-    /// Moves to displacements `u` in one material step from the committed state and commits.
+    /// Moves to displacements `u` in one material step from the committed state and commits;
+    /// the works of the step go into the energy budget (trapezoidal in the loads and reactions).
     pub(crate) fn commit_displacement(&mut self, u: &[SVector<T, D>]) -> Result<(), PdError> {
         let n = self.n;
         for a in 0..n {
@@ -689,7 +692,9 @@ where
         self.material_update()?;
         self.u[..n].copy_from_slice(&u[..n]);
         self.bonds.images.sync_vectors(&mut self.u, n);
+        self.reaction_old.copy_from_slice(&self.reaction);
         self.refresh_forces();
+        self.account_work(None);
         Ok(())
     }
 
