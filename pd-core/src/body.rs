@@ -357,12 +357,19 @@ impl<T: Real, const D: usize> Bonds<T, D> {
             a
         }
         let (offsets, indices) = (self.list.offsets(), self.list.indices());
+        // With one horizon everywhere the families are symmetric (B is in A's family if and
+        // only if A is in B's, and the two entries break together), so each pair of real
+        // particles is joined once, from its lower index.
+        let symmetric = self.w_other.is_none();
         for a in 0..n {
             for e in offsets[a]..offsets[a + 1] {
+                let mut b = indices[e] as usize;
+                if symmetric && b < a {
+                    continue;
+                }
                 if !self.alive[e] || self.w_own[e] <= T::zero() {
                     continue;
                 }
-                let mut b = indices[e] as usize;
                 if b >= n {
                     b = self.images.source[b - n] as usize;
                 }

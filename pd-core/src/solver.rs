@@ -927,31 +927,49 @@ where
         };
         let n = self.n;
         let ne = self.bonds.extended_len();
-        let offsets = self.bonds.list.offsets().to_vec();
-        let mut eps: Vec<T> = self
-            .states
-            .iter()
-            .map(|s| self.model.plastic_strain(s))
-            .collect();
-        eps.resize(ne, T::zero());
-        self.bonds.images.sync_scalars(&mut eps, n);
+        let mut eps: Vec<T> = match dmg.critical_plastic_strain {
+            Some(_) => self
+                .states
+                .par_iter()
+                .map(|s| self.model.plastic_strain(s))
+                .collect(),
+            None => Vec::new(),
+        };
+        if !eps.is_empty() {
+            eps.resize(ne, T::zero());
+            self.bonds.images.sync_scalars(&mut eps, n);
+        }
         let crushed = |j: T| match dmg.critical_jacobian {
             Some(jc) => j < jc,
             None => !(j > T::zero()),
         };
         let mut before: Option<Vec<SMatrix<T, D, D>>> = None;
         loop {
-            // Volume ratios at the end of the step (see `Damage::critical_jacobian`); a
-            // particle crushed in the material update counts as J = 0.
-            let mut j: Vec<T> = self.grad_u[..n]
-                .iter()
-                .zip(&self.crushed)
-                .map(|(h, &c)| if c { T::zero() } else { jacobian(h) })
+            // Of the three criteria, crushing and plastic strain belong to a particle: a bond
+            // breaks when either end fails (min(J_A, J_B) < J_c is J_A < J_c or J_B < J_c;
+            // likewise the larger plastic strain), so they are tested once per particle, and
+            // in a step where no particle fails and bonds have no critical stretch, nothing
+            // breaks and the bonds are not visited. Volume ratios at the end of the step
+            // (see `Damage::critical_jacobian`); a particle crushed in the material update
+            // counts as J = 0.
+            let mut fails: Vec<bool> = self.grad_u[..n]
+                .par_iter()
+                .zip(self.crushed.par_iter())
+                .enumerate()
+                .map(|(a, (h, &c))| {
+                    let j = if c { T::zero() } else { jacobian(h) };
+                    crushed(j) || dmg.critical_plastic_strain.is_some_and(|ep| eps[a] > ep)
+                })
                 .collect();
-            j.resize(ne, T::one());
-            self.bonds.images.sync_scalars(&mut j, n);
+            if dmg.critical_stretch.is_none() && !fails.contains(&true) {
+                return;
+            }
+            fails.resize(ne, false);
+            for (i, &src) in self.bonds.images.source.iter().enumerate() {
+                fails[n + i] = fails[src as usize];
+            }
             let (u, bonds) = (&self.u, &self.bonds);
-            let indices = bonds.list.indices();
+            let (offsets, indices) = (bonds.list.offsets(), bonds.list.indices());
             let broken: Vec<Vec<usize>> = (0..n)
                 .into_par_iter()
                 .map(|a| {
@@ -961,14 +979,11 @@ where
                             continue;
                         }
                         let b = indices[e] as usize;
-                        let mut brk = crushed(j[a].min(j[b]));
-                        if let Some(sc) = dmg.critical_stretch {
+                        let mut brk = fails[a] || fails[b];
+                        if let (false, Some(sc)) = (brk, dmg.critical_stretch) {
                             let xi = bonds.xi(a, e);
                             let eta = xi + (u[b] - u[a]);
-                            brk |= eta.norm() / xi.norm() - T::one() > sc;
-                        }
-                        if let Some(ep) = dmg.critical_plastic_strain {
-                            brk |= eps[a].max(eps[b]) > ep;
+                            brk = eta.norm() / xi.norm() - T::one() > sc;
                         }
                         if brk {
                             out.push(e);
@@ -989,6 +1004,7 @@ where
             if touched.is_empty() {
                 return;
             }
+            self.contact.lost_bonds(&touched, n);
             self.shape
                 .recompute(&self.bonds, &self.options.shape_rule, &touched);
             self.shape.extend_images(&self.bonds.images);

@@ -538,3 +538,80 @@ fn erosion_keeps_a_crushed_body_running() {
     println!("with erosion at J = 0.2: {eroded} of {n} particles eroded after {steps} steps");
     assert!(eroded > 0 && eroded < n);
 }
+
+/// Contact across a crack that opens during the run. The contact stage remembers which of its
+/// candidate pairs share an intact bond (bonds only break, so a pair found unbonded stays so)
+/// and looks a pair up again only when one of its ends has lost bonds. A strip is pulled apart
+/// at its middle until the bonds across it break, with a contact radius of 1.2 spacings, so that
+/// the particles facing each other across the crack (one spacing apart) repel as soon as their
+/// bonds are gone. At every step, the forces with the remembered flags must equal, bit for
+/// bit, those of the same state restored from a checkpoint (which looks every pair up anew).
+#[test]
+fn contact_sees_the_pairs_whose_bonds_broke() {
+    use pd_core::{Contact, Damage};
+    let dx = 0.01;
+    let make = || {
+        let x = lattice::cell_centred::<f64, 2>([12, 6], dx, [0.0; 2]);
+        let n = x.len();
+        let body = Body::new(x, vec![dx * dx; n], vec![1800.0; n], vec![3.015 * dx; n]).unwrap();
+        let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+        let model = LinearElastic::new(1e8, 0.25).unwrap();
+        let options = Options {
+            damage: Some(Damage {
+                critical_stretch: Some(1e-3),
+                critical_plastic_strain: None,
+                critical_jacobian: Some(0.5),
+            }),
+            ..Options::bare(2)
+        };
+        let mut s = PdSolver::new(body, bonds, model, options).unwrap();
+        s.set_contact(Some(Contact {
+            radius: 1.2 * dx,
+            stiffness_factor: 1.0,
+        }));
+        s
+    };
+    let mut s = make();
+    s.set_velocity(|_, x| SVector::<f64, 2>::new(if x.x < 0.06 { -0.2 } else { 0.2 }, 0.0));
+    let dt = 0.5 * s.stable_time_step();
+    let bits = |v: &[SVector<f64, 2>]| {
+        v.iter()
+            .flat_map(|x| x.iter().map(|c| c.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    let (mut first_contact, mut first_break) = (None, None);
+    for step in 0..60 {
+        s.step(dt).unwrap();
+        let mut saved = Vec::new();
+        s.save_state(&mut saved);
+        let mut fresh = make();
+        fresh.restore_state(&mut saved.as_slice()).unwrap();
+        fresh.refresh_forces();
+        s.refresh_forces();
+        assert_eq!(
+            bits(s.internal_force()),
+            bits(fresh.internal_force()),
+            "step {step}: forces with remembered pair flags differ from a fresh look-up"
+        );
+        assert_eq!(s.energies().contact, fresh.energies().contact);
+        if first_contact.is_none() && s.energies().contact > 0.0 {
+            first_contact = Some(step);
+        }
+        if first_break.is_none() && s.bonds().alive.contains(&false) {
+            first_break = Some(step);
+        }
+    }
+    let broken = s.bonds().alive.iter().filter(|a| !**a).count();
+    println!(
+        "{broken} bond entries broken, the first in step {first_break:?}; contact from step \
+         {first_contact:?}"
+    );
+    assert!(
+        first_break.is_some_and(|k| k > 0),
+        "the strip should crack, after its first steps: {first_break:?}"
+    );
+    assert_eq!(
+        first_contact, first_break,
+        "contact should start when the first bonds break"
+    );
+}

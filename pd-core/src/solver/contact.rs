@@ -25,6 +25,7 @@ use nalgebra::SVector;
 use neighbors::snapshot::{Snapshot, SnapshotError};
 use neighbors::{CellList, Dim, DimOps, NeighborList, NeighborSearch, Radius, Real, SearchMode};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU8, Ordering};
 
 /// The contact model's parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -46,6 +47,12 @@ pub(crate) struct ContactState<T: Real, const D: usize> {
     /// skin), made when a fast particle first needs it after a search.
     built_grid: Option<PointGrid<D>>,
     pub(crate) builds: u64,
+    /// Whether the pair of each list entry is joined by an intact bond, as last looked up
+    /// (see [`PairFlags`]).
+    bonded: PairFlags,
+    /// Particles that have lost bonds since the last force evaluation: the flags of their
+    /// pairs that say "bonded" are looked up again.
+    lost_bonds: Vec<bool>,
     /// Smallest distance of a non-bonded pair within the search radius at the last force
     /// evaluation (m); +∞ if there is none.
     pub(crate) min_distance: f64,
@@ -61,6 +68,7 @@ where
     /// same list for the same positions: a restored checkpoint rebuilds it from `x_built`.
     pub(crate) fn rebuild_list(&mut self) {
         self.built_grid = None;
+        self.bonded = PairFlags::default();
         let Some(c) = self.model else { return };
         if self.x_built.is_empty() {
             return;
@@ -73,6 +81,20 @@ where
                 SearchMode::Symmetric,
             )
             .expect("finite positions (the guard checks them every step)");
+        self.bonded = PairFlags::unknown(self.list.indices().len());
+    }
+
+    /// Notes that the particles `touched` lost bonds (their cached "bonded" flags are stale).
+    pub(crate) fn lost_bonds(&mut self, touched: &[u32], n: usize) {
+        if self.model.is_none() {
+            return;
+        }
+        if self.lost_bonds.len() != n {
+            self.lost_bonds = vec![false; n];
+        }
+        for &a in touched {
+            self.lost_bonds[a as usize] = true;
+        }
     }
 
     /// Appends what evolves (the positions of the last candidate search, the search count,
@@ -93,6 +115,8 @@ where
             x_built,
             built_grid: None,
             builds,
+            bonded: PairFlags::default(),
+            lost_bonds: Vec::new(),
             min_distance,
             energy,
         })
@@ -200,6 +224,12 @@ where
         // equal and opposite in both paths below. The second look is made only for pairs the
         // first finds unbonded, which are few.
         let bonded = |a: usize, b: usize| bond_of(a, b) || bond_of(b, a);
+        // The list pass looks the pairs up once: bonds only break, so a pair found unbonded
+        // stays so, and one found bonded stays so until either end loses a bond.
+        let flags = &self.contact.bonded;
+        let lost = &self.contact.lost_bonds;
+        let lost_any = |a: usize, b: usize| !lost.is_empty() && (lost[a] || lost[b]);
+        let offsets = list.offsets();
         // The pair's force density on a is d s V_b with s = (c/δ) gap / r; its potential is
         // ½ (c/δ) gap² V_A V_B. None beyond r_c.
         let pair = |a: usize, b: usize, r: T| {
@@ -218,12 +248,26 @@ where
             .map(|a| {
                 let mut f = SVector::<T, D>::zeros();
                 let (mut r_min, mut energy) = (f64::INFINITY, 0.0);
-                if fast_at(a) {
-                    return (f, (r_min, energy));
-                }
-                for &b in list.neighbors(a) {
+                for (e, &b) in (offsets[a]..).zip(list.neighbors(a)) {
                     let b = b as usize;
-                    if fast_at(b) || bonded(a, b) {
+                    if fast_at(a) || fast_at(b) {
+                        // Not used now: a flag that may have gone stale is forgotten, as the
+                        // marks of lost bonds are cleared after this pass.
+                        if lost_any(a, b) {
+                            flags.forget(e);
+                        }
+                        continue;
+                    }
+                    let joined = match flags.get(e) {
+                        PairFlags::UNBONDED => false,
+                        PairFlags::BONDED if !lost_any(a, b) => true,
+                        _ => {
+                            let joined = bonded(a, b);
+                            flags.set(e, joined);
+                            joined
+                        }
+                    };
+                    if joined {
                         continue;
                     }
                     let d = x[a] - x[b];
@@ -240,6 +284,10 @@ where
             .unzip();
         for (fa, f) in self.force[..n].iter_mut().zip(&forces) {
             *fa += f;
+        }
+        // Every flag that could be stale has been looked up again or forgotten.
+        if self.contact.lost_bonds.contains(&true) {
+            self.contact.lost_bonds.iter_mut().for_each(|l| *l = false);
         }
         if !fast.is_empty() {
             // Each fast particle's partners: slow ones from the searched positions (they have
@@ -292,6 +340,54 @@ where
         }
         self.contact.min_distance = stats.iter().map(|s| s.0).fold(f64::INFINITY, f64::min);
         self.contact.energy = stats.iter().map(|s| s.1).sum();
+    }
+}
+
+/// Per entry of the candidate list: whether its pair shares an intact bond, as last looked
+/// up, or unknown. Each entry is written only by the pass over its own row, so relaxed atomics
+/// suffice (they make the shared writes safe, not ordered).
+#[derive(Debug, Default)]
+struct PairFlags(Vec<AtomicU8>);
+
+impl PairFlags {
+    const UNKNOWN: u8 = 0;
+    const BONDED: u8 = 1;
+    const UNBONDED: u8 = 2;
+
+    fn unknown(len: usize) -> Self {
+        Self((0..len).map(|_| AtomicU8::new(Self::UNKNOWN)).collect())
+    }
+
+    fn get(&self, e: usize) -> u8 {
+        self.0
+            .get(e)
+            .map_or(Self::UNKNOWN, |f| f.load(Ordering::Relaxed))
+    }
+
+    fn forget(&self, e: usize) {
+        if let Some(f) = self.0.get(e) {
+            f.store(Self::UNKNOWN, Ordering::Relaxed);
+        }
+    }
+
+    fn set(&self, e: usize, bonded: bool) {
+        if let Some(f) = self.0.get(e) {
+            f.store(
+                if bonded { Self::BONDED } else { Self::UNBONDED },
+                Ordering::Relaxed,
+            );
+        }
+    }
+}
+
+impl Clone for PairFlags {
+    fn clone(&self) -> Self {
+        Self(
+            self.0
+                .iter()
+                .map(|f| AtomicU8::new(f.load(Ordering::Relaxed)))
+                .collect(),
+        )
     }
 }
 
