@@ -952,13 +952,21 @@ where
             // breaks and the bonds are not visited. Volume ratios at the end of the step
             // (see `Damage::critical_jacobian`); a particle crushed in the material update
             // counts as J = 0.
+            // With symmetric families (one horizon, no symmetry images, whose bonds' two ends
+            // can differ in the last bit of their stretch) a failed particle that has no intact
+            // bond left has nothing more to break, at either end: it does not count (a particle
+            // past the plastic-strain limit stays past it, and would make every later step
+            // visit every bond).
+            let symmetric = self.bonds.w_other.is_none() && self.bonds.images.source.is_empty();
+            let (offsets, alive) = (self.bonds.list.offsets(), &self.bonds.alive);
             let mut fails: Vec<bool> = self.grad_u[..n]
                 .par_iter()
                 .zip(self.crushed.par_iter())
                 .enumerate()
                 .map(|(a, (h, &c))| {
                     let j = if c { T::zero() } else { jacobian(h) };
-                    crushed(j) || dmg.critical_plastic_strain.is_some_and(|ep| eps[a] > ep)
+                    (crushed(j) || dmg.critical_plastic_strain.is_some_and(|ep| eps[a] > ep))
+                        && (!symmetric || alive[offsets[a]..offsets[a + 1]].contains(&true))
                 })
                 .collect();
             if dmg.critical_stretch.is_none() && !fails.contains(&true) {

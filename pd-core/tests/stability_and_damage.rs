@@ -615,3 +615,80 @@ fn contact_sees_the_pairs_whose_bonds_broke() {
         "contact should start when the first bonds break"
     );
 }
+
+/// The plastic-strain criterion: a bond breaks once the equivalent plastic strain at either end
+/// passes the limit. A Drucker–Prager block (Table 1 soil) given a strong shear velocity
+/// field yields; the plastic strain only grows, so at every step every particle past the limit
+/// must have lost all its bonds and every intact bond must join two particles within it, and
+/// no bond may break before some particle has passed it. (Once the first particles lose their
+/// bonds the rest follow within a few steps: measured 13,608 of 13,744 entries broken.)
+#[test]
+fn the_plastic_strain_criterion_breaks_the_bonds_of_yielded_particles() {
+    use constitutive::ConstitutiveModel;
+    let limit = 2e-3;
+    let body = block::<f64>([6, 6, 6], 0.05, [0.0; 3]);
+    let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+    let model = DruckerPrager::new(DruckerPragerParameters::table1()).unwrap();
+    let options = Options {
+        damage: Some(Damage {
+            critical_stretch: None,
+            critical_plastic_strain: Some(limit),
+            critical_jacobian: Some(0.5),
+        }),
+        ..Options::bare(3)
+    };
+    let mut s = PdSolver::new(body, bonds, model, options).unwrap();
+    s.set_velocity(|_, x| Vector3::new(25.0 * (x.z - 0.15), 0.0, 0.0));
+    let dt = 0.5 * s.stable_time_step();
+    let offsets = s.bonds().list.offsets().to_vec();
+    let (mut first_break, mut first_past) = (None, None);
+    for step in 0..200 {
+        s.step(dt).unwrap();
+        let eps: Vec<f64> = s
+            .states()
+            .iter()
+            .map(|st| ConstitutiveModel::<f64, 3>::plastic_strain(s.model(), st))
+            .collect();
+        let alive = &s.bonds().alive;
+        let indices = s.bonds().list.indices();
+        for a in 0..eps.len() {
+            let row = offsets[a]..offsets[a + 1];
+            if eps[a] > limit {
+                assert!(
+                    !alive[row.clone()].contains(&true),
+                    "step {step}: particle {a} past the limit ({:.2e}) keeps bonds",
+                    eps[a]
+                );
+            }
+            for e in row {
+                if alive[e] {
+                    let b = indices[e] as usize;
+                    assert!(
+                        eps[a] <= limit && eps[b] <= limit,
+                        "step {step}: bond {a}-{b}"
+                    );
+                }
+            }
+        }
+        if first_past.is_none() && eps.iter().any(|&e| e > limit) {
+            first_past = Some(step);
+        }
+        if first_break.is_none() && alive.contains(&false) {
+            first_break = Some(step);
+        }
+    }
+    let broken = s.bonds().alive.iter().filter(|a| !**a).count();
+    println!(
+        "{broken} of {} bond entries broken; first past the limit in step {first_past:?}, first break in step {first_break:?}",
+        s.bonds().alive.len()
+    );
+    assert!(
+        first_past.is_some(),
+        "the block should yield past the limit"
+    );
+    assert!(
+        first_break >= first_past,
+        "bonds broke before any particle passed the limit"
+    );
+    assert!(broken > 0 && broken < s.bonds().alive.len());
+}
