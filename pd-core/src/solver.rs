@@ -782,7 +782,7 @@ where
         self.accelerate();
         self.kick(T::c(0.5) * dt, self.time);
         self.steps += 1;
-        self.account_energy(dt);
+        self.account_work(Some(dt));
     }
 
     /// P K⁻¹ of every particle (the force state's tensor; images included), as of the last
@@ -1174,10 +1174,6 @@ where
                 }
             }
         }
-    }
-
-    fn account_energy(&mut self, dt: T) {
-        self.account_work(Some(dt));
     }
 
     /// The energy budget of one step: the works of the loads, of the constraints' reactions and

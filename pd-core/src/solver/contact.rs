@@ -365,17 +365,16 @@ impl PairFlags {
     }
 
     fn forget(&self, e: usize) {
-        if let Some(f) = self.0.get(e) {
-            f.store(Self::UNKNOWN, Ordering::Relaxed);
-        }
+        self.store(e, Self::UNKNOWN);
     }
 
     fn set(&self, e: usize, bonded: bool) {
+        self.store(e, if bonded { Self::BONDED } else { Self::UNBONDED });
+    }
+
+    fn store(&self, e: usize, flag: u8) {
         if let Some(f) = self.0.get(e) {
-            f.store(
-                if bonded { Self::BONDED } else { Self::UNBONDED },
-                Ordering::Relaxed,
-            );
+            f.store(flag, Ordering::Relaxed);
         }
     }
 }
