@@ -202,3 +202,24 @@ fn a_platen_may_share_particles_with_a_roller_on_another_component() {
         "{shared:?}"
     );
 }
+
+#[test]
+fn a_displacement_controlled_static_solve_of_a_bare_body_is_warned() {
+    // Issue 5: a bare column pushed at one end converged to an hourglass mode, silently. The
+    // lubricated unconfined column is such a solve; it carries zero-energy-mode control, and
+    // without it the scene still loads but warns.
+    let text =
+        std::fs::read_to_string(root().join("scenes/soil-column-unconfined-lubricated.toml"))
+            .unwrap();
+    let control = "[effects.zero_energy_control]\nmethod = \"silling\"\ncoefficient = 0.05\n";
+    assert!(text.contains(control));
+    let warned = |text: &str| {
+        let source = pdsph_io::scene::SceneSource::from_text("bare.toml", text);
+        let s = Scene::from_source(source).unwrap();
+        s.warnings
+            .iter()
+            .any(|w| w.path == "effects.zero_energy_control" && w.message.contains("hourglass"))
+    };
+    assert!(!warned(&text));
+    assert!(warned(&text.replace(control, "")));
+}

@@ -1359,6 +1359,23 @@ fn solver_and_time(v: &mut V<'_>, scene: &SceneFile, any_solid: bool) {
                     "≥ 1",
                 );
             }
+            // Found in issue 5 (docs/peridynamics.md, "the static energy budget"): a bare
+            // column pushed at one end converged to an hourglass mode, u_z alternating between
+            // layers, silently. The first increment moves the prescribed layer alone, and the
+            // bare correspondence tangent is singular in the zero-energy modes.
+            let prescribed = scene
+                .boundaries
+                .iter()
+                .any(|(_, b)| matches!(b.condition, Condition::Velocity { .. }));
+            if prescribed && scene.effects.zero_energy_control.is_none() {
+                v.f.warn(
+                    "effects.zero_energy_control",
+                    "a displacement-controlled quasi-static solve of bodies without \
+                     zero-energy-mode control: the bare tangent is singular in the hourglass \
+                     modes, and the solve can converge to one (docs/peridynamics.md); \
+                     [effects.zero_energy_control] removes them",
+                );
+            }
             if scene.bodies.iter().any(|(_, b)| {
                 scene
                     .materials
