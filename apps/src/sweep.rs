@@ -75,7 +75,7 @@
 
 use crate::driver::RunError;
 use crate::driver::cases::{
-    BUBBLE_TIME, CaseRun, interpolate, max_relative_drift, run_listed, series_column,
+    BUBBLE_TIME, CaseRun, bubble_probe, interpolate, max_relative_drift, run_listed, series_column,
 };
 use crate::material_point::{MaterialPointConfig, StressPath};
 use pdsph_io::csv::SeriesWriter;
@@ -256,8 +256,11 @@ impl Verification {
                 let h_ref = reference.ok_or_else(|| {
                     RunError::Output("buried-charge needs the sweep's reference".into())
                 })?;
+                let probe = bubble_probe(&r.case.scene).ok_or_else(|| {
+                    RunError::Output("the scene records no surface_rise or ejecta_height".into())
+                })?;
                 let t = series_column(&r.dir, "time")?;
-                let h = series_column(&r.dir, "ejecta_height")?;
+                let h = series_column(&r.dir, probe.column)?;
                 let at = interpolate(&t, &h, BUBBLE_TIME);
                 if at.is_nan() {
                     return Err(RunError::Output(format!(

@@ -565,10 +565,11 @@ fn a_coupled_scene_names_what_it_lacks() {
 }
 
 /// The solid's series quantities of a blast (issue 8): the ejecta front's rise on an axis, the
-/// fragment count and the smallest unbonded pair distance, read from a pushed block.
+/// surface's own rise there, the fragment count and the smallest unbonded pair distance, read
+/// from a pushed block.
 #[test]
 fn ejecta_height_fragments_and_pair_distance_read_the_solid() {
-    use pdsph_io::scene::model::{EjectaHeight, Field, Quantity};
+    use pdsph_io::scene::model::{EjectaHeight, Field, Quantity, SurfaceRise};
     let effects = "[effects.bond_damage]\ncritical_stretch = 0.5\n\
                    [effects.contact]\ndistance_ratio = 0.9\nstiffness_ratio = 1.0";
     let s = scene(&block(ELASTIC, effects, STEPS));
@@ -639,6 +640,33 @@ fn ejecta_height_fragments_and_pair_distance_read_the_solid() {
         (skin - expected_skin).abs() <= 1e-15,
         "{skin} against {expected_skin}"
     );
+    // The surface layer's own rise, followed as material: the mean vertical displacement of
+    // the particles that started within 0.15 m of the axis and 5 cm of the top (the lattice's
+    // volumes are equal, so the volume weights cancel but for round-off: a few ulps).
+    let rise = |body: &str| {
+        sim.quantity(&Quantity::SurfaceRise(SurfaceRise {
+            body: body.into(),
+            surface_point: vec![0.3, 0.3, 1.2],
+            axis: vec![0.0, 0.0, 2.0],
+            axis_radius: 0.15,
+            surface_depth: 0.05,
+        }))
+    };
+    let patch: Vec<usize> = (0..x.len())
+        .filter(|&i| {
+            let [a, b, z] = x[i];
+            (a - 0.3).powi(2) + (b - 0.3).powi(2) <= 0.15f64.powi(2) && z >= 1.15 - 0.05
+        })
+        .collect();
+    let mean = patch.iter().map(|&i| u[3 * i + 2]).sum::<f64>() / patch.len() as f64;
+    let material = rise("block").unwrap()[0];
+    assert!(material < 0.0, "{material}");
+    assert!(
+        (material - mean).abs() <= 1e-14 * mean.abs(),
+        "{material} against {mean}"
+    );
+    let err = rise("gas").unwrap_err().to_string();
+    assert!(err.contains("surface_rise.body"), "{err}");
     assert_eq!(sim.quantity(&Quantity::FragmentCount).unwrap(), vec![1.0]);
     // One fragment of every particle: a single count in its size bin, and it is the largest.
     let n = x.len() as u64;

@@ -9,8 +9,8 @@
 //! `DIR/<case>/` (series, VTK frames, the driver's plots). Then:
 //!
 //! - `DIR/<case>/bubble.csv` (`time_s,height_m`): the soil bubble above the original surface
-//!   on the axis, the scene's `ejecta_height` (in scenes/buried-charge.toml the surface layer's
-//!   own rise, `surface_depth`);
+//!   on the axis, the scene's `surface_rise` (the mean rise of the surface layer's own
+//!   particles near the axis) if it records one, else its `ejecta_height`;
 //! - `DIR/bubble_dob3.csv`, `DIR/bubble_dob8.csv` (`time_s,height_m`): the same for the finest
 //!   case run with the base sand (the scene's `[materials.sand.drucker_prager]` as written) at
 //!   each depth — not written for a depth run with sand variants only — and
@@ -31,12 +31,12 @@
 use clap::Parser;
 use pdsph_apps::driver::RunError;
 use pdsph_apps::driver::cases::{
-    BUBBLE_TIME, CaseRun, SceneRuns, chemical_energy_error, interpolate, load_cases, run_listed,
-    series_column,
+    BUBBLE_TIME, CaseRun, SceneRuns, bubble_probe, chemical_energy_error, interpolate, load_cases,
+    run_listed, series_column,
 };
 use pdsph_io::csv::SeriesWriter;
 use pdsph_io::plot::{LinePlot, Series, Style, write_png};
-use pdsph_io::scene::model::{DruckerPragerMaterial, Geometry, Material, Quantity};
+use pdsph_io::scene::model::{DruckerPragerMaterial, Geometry, Material};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -109,16 +109,9 @@ fn bad(m: String) -> RunError {
 
 fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
     let s = &r.case.scene;
-    let front = s
-        .output
-        .series
-        .iter()
-        .flat_map(|o| &o.quantities)
-        .find_map(|q| match q {
-            Quantity::EjectaHeight(h) => Some(h.clone()),
-            _ => None,
-        })
-        .ok_or_else(|| bad("output.series: the scene records no ejecta_height".into()))?;
+    let front = bubble_probe(s).ok_or_else(|| {
+        bad("output.series: the scene records no surface_rise or ejecta_height".into())
+    })?;
     let top = s
         .bodies
         .iter()
@@ -138,8 +131,8 @@ fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
     };
     let sand = sand_of(s).ok_or_else(|| {
         bad(format!(
-            "bodies.{}: the ejecta_height body is not a Drucker–Prager sand",
-            front.body
+            "bodies.{}: the {} body is not a Drucker–Prager sand",
+            front.body, front.column
         ))
     })?;
     let base_sand = r.scene.case(None).and_then(|c| sand_of(&c.scene)) == Some(sand.clone());
@@ -165,7 +158,7 @@ fn verify(r: &CaseRun<'_>) -> Result<Verdict, RunError> {
         .sum::<f64>();
 
     let time = series_column(&r.dir, "time")?;
-    let height = series_column(&r.dir, "ejecta_height")?;
+    let height = series_column(&r.dir, front.column)?;
     let mut w = SeriesWriter::create(
         r.dir.join("bubble.csv"),
         &["time_s", "height_m"],

@@ -5,6 +5,7 @@
 
 use super::{RunError, RunOptions, RunSummary, Simulation, build, run};
 use pdsph_io::provenance::Provenance;
+use pdsph_io::scene::model::{Quantity, SceneFile};
 use pdsph_io::scene::{Case, Pipeline, Scene};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -216,6 +217,45 @@ pub fn series_column(dir: &Path, name: &str) -> Result<Vec<f64>, RunError> {
     table
         .column(name)
         .ok_or_else(|| RunError::Output(format!("the scene's series has no {name} column")))
+}
+
+/// The series quantity that measures a buried charge's soil bubble, and where.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BubbleProbe {
+    /// Its column in `series.csv`.
+    pub column: &'static str,
+    /// The body whose surface rises.
+    pub body: String,
+    /// A point on the axis (on the original surface).
+    pub surface_point: Vec<f64>,
+    /// The upward axis.
+    pub axis: Vec<f64>,
+}
+
+/// A scene's bubble probe: its `surface_rise` if it records one (the rise of the surface's own
+/// material on the axis), else its `ejecta_height` (the highest particle near the axis).
+pub fn bubble_probe(scene: &SceneFile) -> Option<BubbleProbe> {
+    let quantities = || scene.output.series.iter().flat_map(|o| &o.quantities);
+    let rise = quantities().find_map(|q| match q {
+        Quantity::SurfaceRise(h) => Some(BubbleProbe {
+            column: "surface_rise",
+            body: h.body.clone(),
+            surface_point: h.surface_point.clone(),
+            axis: h.axis.clone(),
+        }),
+        _ => None,
+    });
+    rise.or_else(|| {
+        quantities().find_map(|q| match q {
+            Quantity::EjectaHeight(h) => Some(BubbleProbe {
+                column: "ejecta_height",
+                body: h.body.clone(),
+                surface_point: h.surface_point.clone(),
+                axis: h.axis.clone(),
+            }),
+            _ => None,
+        })
+    })
 }
 
 /// The time a buried charge's soil bubble is compared at across resolutions (issue 8, 9): 0.5 ms.

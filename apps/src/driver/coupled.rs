@@ -496,6 +496,7 @@ where
             | Quantity::FragmentCount
             | Quantity::FragmentSizes
             | Quantity::EjectaHeight(_)
+            | Quantity::SurfaceRise(_)
             | Quantity::MinPairDistance => self.pd.quantity(q)?,
         })
     }

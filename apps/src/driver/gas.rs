@@ -601,7 +601,8 @@ where
             | Quantity::FragmentSizes
             | Quantity::ReactionForce(_)
             | Quantity::MeanDisplacement(_)
-            | Quantity::EjectaHeight(_) => {
+            | Quantity::EjectaHeight(_)
+            | Quantity::SurfaceRise(_) => {
                 return Err(RunError::Unsupported(format!(
                     "series quantity {:?} in a scene without solids",
                     q.name()

@@ -254,6 +254,38 @@ where
         }
     }
 
+    /// The particles of body `name` and the geometry of an axis through `point` along `axis`
+    /// within `radius` of it, for the axis probes below; `key` names the quantity in errors.
+    fn axis_probe(
+        &self,
+        key: &str,
+        name: &str,
+        (point, axis, radius): (&[f64], &[f64], f64),
+    ) -> Result<(Vec<usize>, AxisProbe<D>), RunError> {
+        let k = self.meta.scene.bodies.position(name);
+        let mine: Vec<usize> = (0..self.len())
+            .filter(|&a| Some(self.meta.body_of[a] as usize) == k)
+            .collect();
+        if mine.is_empty() {
+            return Err(RunError::Output(format!(
+                "{key}.body: {name:?} is not a peridynamic body of this run"
+            )));
+        }
+        let probe = AxisProbe {
+            origin: SVector::from_fn(|c, _| point[c]),
+            axis: SVector::<f64, D>::from_fn(|c, _| axis[c]).normalize(),
+            r2: radius * radius,
+        };
+        let reference = &self.solver.body().reference;
+        if probe.top(mine.iter().map(|&a| reference[a])) == f64::NEG_INFINITY {
+            return Err(RunError::Output(format!(
+                "{key}.axis_radius: no particle of {name:?} lies within {radius} m of the axis \
+                 (widen it to at least half a lattice spacing)"
+            )));
+        }
+        Ok((mine, probe))
+    }
+
     /// The rise of the ejecta front (the soil bubble) on an axis: the highest current position
     /// along the axis of the body's particles now within `axis_radius` of it, less the highest
     /// reference position of those within `axis_radius` of it at the start. The top layer's
@@ -266,61 +298,56 @@ where
     /// top (on the axis) count: the surface layer's own rise.
     fn ejecta_height(&self, h: &sm::EjectaHeight) -> Result<f64, RunError> {
         let key = "output.series.quantities.ejecta_height";
-        let k = self.meta.scene.bodies.position(&h.body);
-        let mine: Vec<usize> = (0..self.len())
-            .filter(|&a| Some(self.meta.body_of[a] as usize) == k)
-            .collect();
-        if mine.is_empty() {
-            return Err(RunError::Output(format!(
-                "{key}.body: {:?} is not a peridynamic body of this run",
-                h.body
-            )));
-        }
+        let geometry = (&h.surface_point[..], &h.axis[..], h.axis_radius);
+        let (mine, probe) = self.axis_probe(key, &h.body, geometry)?;
         let bonds = self.solver.bonds();
         let reference = &self.solver.body().reference;
-        let axis = SVector::<f64, D>::from_fn(|c, _| h.axis[c]).normalize();
-        let origin = SVector::<f64, D>::from_fn(|c, _| h.surface_point[c]);
-        let r2 = h.axis_radius * h.axis_radius;
-        // Height along the axis, if within the radius of it.
-        let height = |x: &SVector<T, D>| {
-            let rel = x.map(|c| c.to_f64()) - origin;
-            let along = rel.dot(&axis);
-            (rel.norm_squared() - along * along <= r2).then_some(along)
-        };
-        let top = |set: &[usize], x: &dyn Fn(usize) -> SVector<T, D>| {
-            set.iter()
-                .filter_map(|&a| height(&x(a)))
-                .fold(f64::NEG_INFINITY, f64::max)
-        };
         let u = self.u();
-        let start = top(&mine, &|a| reference[a]);
+        let start = probe.top(mine.iter().map(|&a| reference[a]));
         // Those that form the front: with a bond left (unless unbonded ones count too), and
         // within `surface_depth` of the top in the reference configuration if it is given.
         let skin = |a: usize| {
-            h.surface_depth.is_none_or(|depth| {
-                let rel = reference[a].map(|c| c.to_f64()) - origin;
-                rel.dot(&axis) >= start - depth
-            })
+            h.surface_depth
+                .is_none_or(|depth| probe.along(&reference[a]) >= start - depth)
         };
-        let attached: Vec<usize> = mine
-            .iter()
-            .copied()
-            .filter(|&a| (h.include_unbonded || bonds.damage(a) < T::one()) && skin(a))
-            .collect();
-        let now = top(&attached, &|a| reference[a] + u[a]);
-        if start == f64::NEG_INFINITY || now == f64::NEG_INFINITY {
+        let now = probe.top(
+            mine.iter()
+                .filter(|&&a| (h.include_unbonded || bonds.damage(a) < T::one()) && skin(a))
+                .map(|&a| reference[a] + u[a]),
+        );
+        if now == f64::NEG_INFINITY {
             return Err(RunError::Output(format!(
-                "{key}.axis_radius: no particle of {:?} lies within {} m of the axis{}",
-                h.body,
-                h.axis_radius,
-                if start == f64::NEG_INFINITY {
-                    " (widen it to at least half a lattice spacing)"
-                } else {
-                    " any more (the front has left it; widen it)"
-                }
+                "{key}.axis_radius: no particle of {:?} lies within {} m of the axis any more \
+                 (the front has left it; widen it)",
+                h.body, h.axis_radius
             )));
         }
         Ok(now - start)
+    }
+
+    /// The rise of a surface on an axis followed as material (`surface_rise`): the
+    /// volume-weighted mean of u · axis over the particles whose reference positions lie
+    /// within `axis_radius` of the axis and within `surface_depth` below the highest of them,
+    /// bonded or not. The same particles at every time, so it reads zero at t = 0 and does
+    /// not jump when a particle leaves or enters a window.
+    fn surface_rise(&self, h: &sm::SurfaceRise) -> Result<f64, RunError> {
+        let key = "output.series.quantities.surface_rise";
+        let geometry = (&h.surface_point[..], &h.axis[..], h.axis_radius);
+        let (mine, probe) = self.axis_probe(key, &h.body, geometry)?;
+        let reference = &self.solver.body().reference;
+        let volume = &self.solver.body().volume;
+        let u = self.u();
+        let start = probe.top(mine.iter().map(|&a| reference[a]));
+        let (mut vu, mut v) = (0.0, 0.0);
+        for &a in &mine {
+            if probe.within(&reference[a]) && probe.along(&reference[a]) >= start - h.surface_depth
+            {
+                let dv = volume[a].to_f64();
+                vu += dv * u[a].map(|c| c.to_f64()).dot(&probe.axis);
+                v += dv;
+            }
+        }
+        Ok(vu / v)
     }
 
     fn set(&self, key: &str) -> Result<&[u32], RunError> {
@@ -458,6 +485,7 @@ where
                 sm::fragment_size_row(self.fragment_sizes().iter().map(|&n| n as u64))
             }
             Quantity::EjectaHeight(h) => vec![self.ejecta_height(h)?],
+            Quantity::SurfaceRise(h) => vec![self.surface_rise(h)?],
             Quantity::MinPairDistance if s.contact().is_some() => {
                 vec![s.min_contact_distance()]
             }
@@ -630,5 +658,33 @@ where
         *input = rest;
         self.vote = (!vote.is_nan()).then_some(vote);
         Ok(self.solver.restore_state(input)?)
+    }
+}
+
+/// An axis through `origin` along the unit vector `axis`, and the squared radius about it
+/// within which particles count (the `ejecta_height` and `surface_rise` probes).
+struct AxisProbe<const D: usize> {
+    origin: SVector<f64, D>,
+    axis: SVector<f64, D>,
+    r2: f64,
+}
+
+impl<const D: usize> AxisProbe<D> {
+    /// Position along the axis.
+    fn along<T: Real>(&self, x: &SVector<T, D>) -> f64 {
+        (x.map(|c| c.to_f64()) - self.origin).dot(&self.axis)
+    }
+    /// Whether within the radius of the axis.
+    fn within<T: Real>(&self, x: &SVector<T, D>) -> bool {
+        let rel = x.map(|c| c.to_f64()) - self.origin;
+        let along = rel.dot(&self.axis);
+        rel.norm_squared() - along * along <= self.r2
+    }
+    /// The highest position along the axis of the points within the radius (−∞ for none).
+    fn top<T: Real>(&self, points: impl Iterator<Item = SVector<T, D>>) -> f64 {
+        points
+            .filter(|x| self.within(x))
+            .map(|x| self.along(&x))
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 }

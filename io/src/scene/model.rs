@@ -1448,8 +1448,12 @@ pub enum Quantity {
     MinPairDistance,
     /// The time step in use (s).
     TimeStep,
-    /// Height of the ejecta front above a surface, on an axis (m).
+    /// Height of the ejecta front above a surface, on an axis (m): where the highest particle
+    /// near the axis is now (Eulerian).
     EjectaHeight(EjectaHeight),
+    /// Rise of a surface on an axis (m): the mean displacement along the axis of the material
+    /// that started at the surface near the axis (Lagrangian, the same particles throughout).
+    SurfaceRise(SurfaceRise),
     /// Mean and spread of the radius of a gas front about a centre (m), two columns.
     FrontRadius(FrontRadius),
     /// Total reaction force on a boundary set (N), D columns `reaction_force.<set>_x`, ….
@@ -1502,6 +1506,7 @@ impl Quantity {
             Quantity::MinPairDistance => "min_pair_distance",
             Quantity::TimeStep => "time_step",
             Quantity::EjectaHeight(_) => "ejecta_height",
+            Quantity::SurfaceRise(_) => "surface_rise",
             Quantity::FrontRadius(_) => "front_radius",
             Quantity::ReactionForce(_) => "reaction_force",
             Quantity::MeanDisplacement(_) => "mean_displacement",
@@ -1581,6 +1586,30 @@ pub struct EjectaHeight {
     /// below. Default: every particle of the body.
     #[serde(default)]
     pub surface_depth: Option<f64>,
+}
+
+/// The rise of a surface on an axis, followed as material: the volume-weighted mean
+/// displacement along `axis` of the particles of `body` whose reference positions lie within
+/// `axis_radius` of the axis (through `surface_point`) and within `surface_depth` below the
+/// highest reference position among those. The same particles at every time, bonded or not:
+/// the apex of the soil bubble's skin. Unlike [`EjectaHeight`] (where the highest particle near
+/// the axis is now, the position of a single particle, so of one particle's mass), it is an
+/// average over a fixed patch of material, which a finer lattice samples more densely rather
+/// than replaces.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SurfaceRise {
+    /// Body whose surface rises.
+    pub body: String,
+    /// A point on the axis (m).
+    pub surface_point: Vec<f64>,
+    /// Upward axis.
+    pub axis: Vec<f64>,
+    /// The patch's radius about the axis, in the reference configuration (m).
+    pub axis_radius: f64,
+    /// The patch's depth below the highest reference position within `axis_radius` (m): under
+    /// one spacing, the surface layer only.
+    pub surface_depth: f64,
 }
 
 /// Front radius of a gas.

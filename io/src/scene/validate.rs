@@ -85,6 +85,28 @@ impl V<'_> {
         }
         true
     }
+    /// The fields an axis probe (`ejecta_height`, `surface_rise`) shares: its body, a point on
+    /// the axis, the axis and the radius about it.
+    fn axis_probe(
+        &mut self,
+        q: &str,
+        scene: &SceneFile,
+        (body, surface_point, axis, axis_radius): (&String, &[f64], &[f64], f64),
+        d: usize,
+    ) {
+        if scene.bodies.get(body).is_none() {
+            self.f.expected(
+                format!("{q}.body"),
+                format!("no body {body:?}"),
+                format!("one of {}", names(&scene.bodies)),
+            );
+        }
+        let point = format!("{q}.surface_point");
+        self.vector(&point, surface_point, d, "surface point");
+        self.direction(&format!("{q}.axis"), axis, d, "axis");
+        let radius = format!("{q}.axis_radius");
+        self.positive(&radius, axis_radius, "axis radius", "m");
+    }
     fn angle(&mut self, path: &str, x: f64, what: &str) {
         if !(0.0..FRAC_PI_2).contains(&x) {
             let hint = if (FRAC_PI_2..90.0).contains(&x) {
@@ -1617,29 +1639,28 @@ fn output(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: u
                 }
                 Quantity::EjectaHeight(eh) => {
                     let q = format!("{p}.ejecta_height");
-                    if scene.bodies.get(&eh.body).is_none() {
-                        v.f.expected(
-                            format!("{q}.body"),
-                            format!("no body {:?}", eh.body),
-                            format!("one of {}", names(&scene.bodies)),
-                        );
-                    }
-                    v.vector(
-                        &format!("{q}.surface_point"),
-                        &eh.surface_point,
-                        d,
-                        "surface point",
-                    );
-                    v.direction(&format!("{q}.axis"), &eh.axis, d, "axis");
-                    v.positive(
-                        &format!("{q}.axis_radius"),
+                    let axis = (
+                        &eh.body,
+                        &eh.surface_point[..],
+                        &eh.axis[..],
                         eh.axis_radius,
-                        "axis radius",
-                        "m",
                     );
+                    v.axis_probe(&q, scene, axis, d);
                     if let Some(depth) = eh.surface_depth {
                         v.positive(&format!("{q}.surface_depth"), depth, "surface depth", "m");
                     }
+                }
+                Quantity::SurfaceRise(sr) => {
+                    let q = format!("{p}.surface_rise");
+                    let axis = (
+                        &sr.body,
+                        &sr.surface_point[..],
+                        &sr.axis[..],
+                        sr.axis_radius,
+                    );
+                    v.axis_probe(&q, scene, axis, d);
+                    let depth = sr.surface_depth;
+                    v.positive(&format!("{q}.surface_depth"), depth, "surface depth", "m");
                 }
                 Quantity::ReactionForce(rf) if scene.boundaries.get(&rf.boundary).is_none() => {
                     v.f.expected(
