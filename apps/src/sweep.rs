@@ -44,9 +44,10 @@
 //! relative drift of total energy; `material-point` — `path_stress`, a Drucker–Prager point
 //! along a strain path against fine f64 steps ([`crate::material_point`]; no scene: the
 //! `[material_point]` table is the base and axis keys are relative to it); `buried-charge` —
-//! `bubble`, |h(0.5 ms) / h_ref − 1| of the scene's `ejecta_height`, against the sweep file's
-//! `reference = h_ref` (m: the finest run one could afford; there is no exact answer, so this
-//! is a convergence study, and `reference` is refused for the other verifications); `shell` —
+//! `bubble`, |h(0.5 ms) / h_ref − 1| of the scene's `surface_rise` (else its `ejecta_height`),
+//! against the sweep file's `reference = h_ref` (m: the finest run one could afford; there is
+//! no exact answer, so this is a convergence study, and `reference` is refused for the other
+//! verifications); `shell` —
 //! `mean_stress`, |σ_m / (p a³/(b³ − a³)) − 1| of the pressurised shell's wall against Lamé, or
 //! `hoop`, the mid-wall hoop stress against Lamé ([`crate::shell`]).
 //!
@@ -140,7 +141,8 @@ pub enum Verification {
     /// A Drucker–Prager material point along a strain path against fine f64 steps
     /// ([`crate::material_point`]); no scene.
     MaterialPoint,
-    /// A buried charge's soil bubble (the scene's `ejecta_height`) at 0.5 ms against the
+    /// A buried charge's soil bubble (the scene's `surface_rise`, else its `ejecta_height`) at
+    /// 0.5 ms against the
     /// sweep's `reference` (the finest resolution one could afford): a convergence study.
     BuriedCharge,
     /// The pressurised shell of Sec. 5.2 ([`crate::shell`]): the wall's volume-averaged mean

@@ -216,10 +216,32 @@ fn a_displacement_controlled_static_solve_of_a_bare_body_is_warned() {
     let warned = |text: &str| {
         let source = pdsph_io::scene::SceneSource::from_text("bare.toml", text);
         let s = Scene::from_source(source).unwrap();
-        s.warnings
-            .iter()
-            .any(|w| w.path == "effects.zero_energy_control" && w.message.contains("hourglass"))
+        s.warnings.iter().any(|w| {
+            w.path == "effects.zero_energy_control"
+                && w.message.contains("bodies.column")
+                && w.message.contains("hourglass")
+        })
     };
     assert!(!warned(&text));
     assert!(warned(&text.replace(control, "")));
+}
+
+#[test]
+fn an_axis_probe_on_a_gas_body_is_refused_when_the_scene_loads() {
+    // A surface probe follows a solid's particles; on the charge it used to fail only at the
+    // first series row, after the particles were generated and the solver built.
+    let text = std::fs::read_to_string(root().join("scenes/buried-charge.toml")).unwrap();
+    let probe = "{ surface_rise = { body = \"sand\"";
+    assert!(text.contains(probe));
+    let load = |text: &str| {
+        let source = pdsph_io::scene::SceneSource::from_text("probe.toml", text);
+        Scene::from_source(source)
+    };
+    assert!(load(&text).is_ok());
+    let err = load(&text.replace(probe, "{ surface_rise = { body = \"c4\"")).unwrap_err();
+    let shown = err.to_string();
+    assert!(
+        shown.contains("surface_rise.body") && shown.contains("gas (SPH) body"),
+        "{shown}"
+    );
 }

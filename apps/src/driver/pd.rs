@@ -254,14 +254,15 @@ where
         }
     }
 
-    /// The particles of body `name` and the geometry of an axis through `point` along `axis`
-    /// within `radius` of it, for the axis probes below; `key` names the quantity in errors.
+    /// The particles of body `name`, the geometry of an axis through `point` along `axis`
+    /// within `radius` of it, and the highest reference position along the axis of those
+    /// within the radius, for the axis probes below; `key` names the quantity in errors.
     fn axis_probe(
         &self,
         key: &str,
         name: &str,
         (point, axis, radius): (&[f64], &[f64], f64),
-    ) -> Result<(Vec<usize>, AxisProbe<D>), RunError> {
+    ) -> Result<(Vec<usize>, AxisProbe<D>, f64), RunError> {
         let k = self.meta.scene.bodies.position(name);
         let mine: Vec<usize> = (0..self.len())
             .filter(|&a| Some(self.meta.body_of[a] as usize) == k)
@@ -277,13 +278,14 @@ where
             r2: radius * radius,
         };
         let reference = &self.solver.body().reference;
-        if probe.top(mine.iter().map(|&a| reference[a])) == f64::NEG_INFINITY {
+        let start = probe.top(mine.iter().map(|&a| reference[a]));
+        if start == f64::NEG_INFINITY {
             return Err(RunError::Output(format!(
                 "{key}.axis_radius: no particle of {name:?} lies within {radius} m of the axis \
                  (widen it to at least half a lattice spacing)"
             )));
         }
-        Ok((mine, probe))
+        Ok((mine, probe, start))
     }
 
     /// The rise of the ejecta front (the soil bubble) on an axis: the highest current position
@@ -299,11 +301,10 @@ where
     fn ejecta_height(&self, h: &sm::EjectaHeight) -> Result<f64, RunError> {
         let key = "output.series.quantities.ejecta_height";
         let geometry = (&h.surface_point[..], &h.axis[..], h.axis_radius);
-        let (mine, probe) = self.axis_probe(key, &h.body, geometry)?;
+        let (mine, probe, start) = self.axis_probe(key, &h.body, geometry)?;
         let bonds = self.solver.bonds();
         let reference = &self.solver.body().reference;
         let u = self.u();
-        let start = probe.top(mine.iter().map(|&a| reference[a]));
         // Those that form the front: with a bond left (unless unbonded ones count too), and
         // within `surface_depth` of the top in the reference configuration if it is given.
         let skin = |a: usize| {
@@ -333,11 +334,10 @@ where
     fn surface_rise(&self, h: &sm::SurfaceRise) -> Result<f64, RunError> {
         let key = "output.series.quantities.surface_rise";
         let geometry = (&h.surface_point[..], &h.axis[..], h.axis_radius);
-        let (mine, probe) = self.axis_probe(key, &h.body, geometry)?;
+        let (mine, probe, start) = self.axis_probe(key, &h.body, geometry)?;
         let reference = &self.solver.body().reference;
         let volume = &self.solver.body().volume;
         let u = self.u();
-        let start = probe.top(mine.iter().map(|&a| reference[a]));
         let (mut vu, mut v) = (0.0, 0.0);
         for &a in &mine {
             if probe.within(&reference[a]) && probe.along(&reference[a]) >= start - h.surface_depth

@@ -94,12 +94,25 @@ impl V<'_> {
         (body, surface_point, axis, axis_radius): (&String, &[f64], &[f64], f64),
         d: usize,
     ) {
-        if scene.bodies.get(body).is_none() {
-            self.f.expected(
+        match scene.bodies.get(body) {
+            None => self.f.expected(
                 format!("{q}.body"),
                 format!("no body {body:?}"),
                 format!("one of {}", names(&scene.bodies)),
-            );
+            ),
+            Some(b)
+                if scene
+                    .materials
+                    .get(&b.material)
+                    .is_some_and(Material::is_gas) =>
+            {
+                self.f.expected(
+                    format!("{q}.body"),
+                    format!("{body:?}, a gas (SPH) body"),
+                    "a peridynamic body: the probe follows a solid's surface",
+                )
+            }
+            Some(_) => {}
         }
         let point = format!("{q}.surface_point");
         self.vector(&point, surface_point, d, "surface point");
@@ -1385,18 +1398,38 @@ fn solver_and_time(v: &mut V<'_>, scene: &SceneFile, any_solid: bool) {
             // column pushed at one end converged to an hourglass mode, u_z alternating between
             // layers, silently. The first increment moves the prescribed layer alone, and the
             // bare correspondence tangent is singular in the zero-energy modes.
-            let prescribed = scene
-                .boundaries
-                .iter()
-                .any(|(_, b)| matches!(b.condition, Condition::Velocity { .. }));
-            if prescribed && scene.effects.zero_energy_control.is_none() {
-                v.f.warn(
-                    "effects.zero_energy_control",
-                    "a displacement-controlled quasi-static solve of bodies without \
-                     zero-energy-mode control: the bare tangent is singular in the hourglass \
-                     modes, and the solve can converge to one (docs/peridynamics.md); \
-                     [effects.zero_energy_control] removes them",
-                );
+            let pushed = |name: &str| {
+                scene.boundaries.iter().any(|(_, b)| {
+                    matches!(b.condition, Condition::Velocity { .. })
+                        && b.bodies
+                            .as_ref()
+                            .is_none_or(|l| l.iter().any(|x| x == name))
+                })
+            };
+            let controlled = |name: &str| {
+                scene.effects.zero_energy_control.as_ref().is_some_and(|z| {
+                    z.bodies
+                        .as_ref()
+                        .is_none_or(|l| l.iter().any(|x| x == name))
+                })
+            };
+            for (name, body) in scene.bodies.iter() {
+                let gas = scene
+                    .materials
+                    .get(&body.material)
+                    .is_some_and(Material::is_gas);
+                if !gas && pushed(name) && !controlled(name) {
+                    v.f.warn(
+                        "effects.zero_energy_control",
+                        format!(
+                            "bodies.{name}: a displacement-controlled quasi-static solve of a \
+                             body without zero-energy-mode control: the bare tangent is \
+                             singular in the hourglass modes, and the solve can converge to \
+                             one (docs/peridynamics.md); [effects.zero_energy_control] on it \
+                             removes them"
+                        ),
+                    );
+                }
             }
             if scene.bodies.iter().any(|(_, b)| {
                 scene
