@@ -1,5 +1,6 @@
 //! Every scene in `scenes/` parses, validates and generates its particles in every sweep case;
-//! every broken scene in `tests/scenes/broken/` fails with the error its header names.
+//! every broken scene in `tests/scenes/broken/` fails with the error its header names; a shipped
+//! scene warns only where its header declares it (`# expect-warning: KEY.PATH reason`).
 //!
 //! A broken scene starts with comment lines
 //! `# expect-path: KEY.PATH`, `# expect-message: FRAGMENT` and optionally `# expect-line: N`;
@@ -81,6 +82,71 @@ fn every_scene_parses_validates_and_generates() {
             }
         }
     }
+}
+
+/// The warnings a shipped scene declares it knowingly carries: `# expect-warning: KEY.PATH`
+/// lines (the reason follows the path on the same line).
+fn declared_warnings(text: &str) -> Vec<String> {
+    let mut v: Vec<String> = text
+        .lines()
+        .filter_map(|l| l.strip_prefix("# expect-warning:"))
+        .filter_map(|rest| rest.split_whitespace().next().map(str::to_string))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn the_shipped_scenes_warn_only_where_they_say_so() {
+    // A warning on a shipped scene is a fault of the scene, a warning that fires on good input,
+    // or a choice the scene makes knowingly (the paper's ν = 0.499, a default resolution that
+    // is coarse on purpose) and then declares with its reason. Loading warnings of the scene,
+    // then generation warnings of its first case; an undeclared warning and a declared one
+    // that no longer fires both fail.
+    let mut wrong = Vec::new();
+    for f in &toml_files(&root().join("scenes")) {
+        let text = std::fs::read_to_string(f).unwrap();
+        let scene = Scene::load(f).unwrap();
+        let mut got: Vec<(String, String)> = scene
+            .warnings
+            .iter()
+            .map(|w| (w.path.clone(), w.message.clone()))
+            .collect();
+        let generated = particles(&scene, &scene.cases[0]).unwrap().1;
+        got.extend(generated.into_iter().map(|w| (w.path, w.message)));
+        let mut paths: Vec<String> = got.iter().map(|(p, _)| p.clone()).collect();
+        paths.sort();
+        paths.dedup();
+        if paths != declared_warnings(&text) {
+            wrong.push(format!(
+                "{}: declares {:?}, warns {got:?}",
+                f.display(),
+                declared_warnings(&text)
+            ));
+        }
+    }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+}
+
+#[test]
+fn a_coarse_body_is_warned_by_its_particles_across() {
+    // Fewer than 4 across in D dimensions: the shock tube's 50-particle right state (1D) is not
+    // coarse, the same state at 2 particles is; 3D at 32 particles is the buried charge's 12 mm
+    // case (declared in its scene, checked above).
+    let text = std::fs::read_to_string(root().join("scenes/shock-tube-sod.toml")).unwrap();
+    let right = "geometry = { box = { min = [0.0], max = [0.5] } }\nspacing = 0.01\n";
+    assert!(text.contains(right));
+    let coarse_warnings = |text: &str| {
+        let source = pdsph_io::scene::SceneSource::from_text("tube.toml", text);
+        let scene = Scene::from_source(source).unwrap();
+        let (_, w) = particles(&scene, &scene.cases[0]).unwrap();
+        w.into_iter()
+            .filter(|w| w.path == "bodies.right.geometry" && w.message.contains("too coarse"))
+            .count()
+    };
+    assert_eq!(coarse_warnings(&text), 0);
+    let two = right.replace("spacing = 0.01", "spacing = 0.25");
+    assert_eq!(coarse_warnings(&text.replace(right, &two)), 1);
 }
 
 #[test]
