@@ -279,13 +279,13 @@ pub fn generate<T: Real, const D: usize>(
         let cell = spacing.powi(d as i32);
         let lattice_volume = n as f64 * cell;
         let exact = shape.exact_volume(d);
-        // Fewer than 4 particles across in D dimensions (64 in 3D, 16 in 2D, 4 in 1D): a
-        // horizon of 3 spacings then covers the whole body.
+        // Fewer particles than a cube 4 on a side holds in D dimensions (4ᴰ: 64 in 3D, 16 in
+        // 2D, 4 in 1D): no particle of such a body has a full horizon of 3 spacings.
         let across = 4usize.pow(d as u32);
         if n > 0 && n < across {
             f.warn(
                 format!("{p}.geometry"),
-                format!("body {name:?} has only {n} particles at spacing {spacing} m (fewer than {across}, 4 across in {d}D): too coarse for a converged answer"),
+                format!("body {name:?} has only {n} particles at spacing {spacing} m (fewer than {across} = 4^{d}): too coarse for a converged answer"),
             );
         }
         if n == 0 {

@@ -19,6 +19,16 @@ fn root() -> PathBuf {
         .to_path_buf()
 }
 
+/// The text of a file of the repository (`scenes/…`, `tests/scenes/broken/…`).
+fn text_of(path: &str) -> String {
+    std::fs::read_to_string(root().join(path)).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+/// A scene loaded from an edited text, as `Scene::load` would load it from a file.
+fn load_text(text: &str) -> Result<Scene, SceneError> {
+    Scene::from_source(pdsph_io::scene::SceneSource::from_text("edited.toml", text))
+}
+
 fn toml_files(dir: &Path) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
         .unwrap()
@@ -84,8 +94,8 @@ fn every_scene_parses_validates_and_generates() {
     }
 }
 
-/// The warnings a shipped scene declares it knowingly carries: `# expect-warning: KEY.PATH`
-/// lines (the reason follows the path on the same line).
+/// The warnings a shipped scene declares it knowingly carries: one `# expect-warning: KEY.PATH`
+/// line per warning (the reason follows the path on the same line).
 fn declared_warnings(text: &str) -> Vec<String> {
     let mut v: Vec<String> = text
         .lines()
@@ -116,7 +126,6 @@ fn the_shipped_scenes_warn_only_where_they_say_so() {
         got.extend(generated.into_iter().map(|w| (w.path, w.message)));
         let mut paths: Vec<String> = got.iter().map(|(p, _)| p.clone()).collect();
         paths.sort();
-        paths.dedup();
         if paths != declared_warnings(&text) {
             wrong.push(format!(
                 "{}: declares {:?}, warns {got:?}",
@@ -129,24 +138,25 @@ fn the_shipped_scenes_warn_only_where_they_say_so() {
 }
 
 #[test]
-fn a_coarse_body_is_warned_by_its_particles_across() {
-    // Fewer than 4 across in D dimensions: the shock tube's 50-particle right state (1D) is not
-    // coarse, the same state at 2 particles is; 3D at 32 particles is the buried charge's 12 mm
-    // case (declared in its scene, checked above).
-    let text = std::fs::read_to_string(root().join("scenes/shock-tube-sod.toml")).unwrap();
+fn a_coarse_body_is_warned_below_a_cube_4_on_a_side() {
+    // 4ᴰ particles: in 1D the shock tube's right state (50 particles, not coarse) at 4 and at 3
+    // particles pins the edge; in 3D the buried charge's 32-particle charge (12 mm) warns, which
+    // its scene declares (checked above).
+    let text = text_of("scenes/shock-tube-sod.toml");
     let right = "geometry = { box = { min = [0.0], max = [0.5] } }\nspacing = 0.01\n";
     assert!(text.contains(right));
-    let coarse_warnings = |text: &str| {
-        let source = pdsph_io::scene::SceneSource::from_text("tube.toml", text);
-        let scene = Scene::from_source(source).unwrap();
+    let coarse = |text: &str| {
+        let scene = load_text(text).unwrap();
         let (_, w) = particles(&scene, &scene.cases[0]).unwrap();
         w.into_iter()
             .filter(|w| w.path == "bodies.right.geometry" && w.message.contains("too coarse"))
             .count()
     };
-    assert_eq!(coarse_warnings(&text), 0);
-    let two = right.replace("spacing = 0.01", "spacing = 0.25");
-    assert_eq!(coarse_warnings(&text.replace(right, &two)), 1);
+    let at = |spacing: &str| text.replace(right, &right.replace("0.01", spacing));
+    assert_eq!(coarse(&text), 0);
+    // 0.5 m at 0.125 m holds 4 lattice points, at 0.16 m 3.
+    assert_eq!(coarse(&at("0.125")), 0);
+    assert_eq!(coarse(&at("0.16")), 1);
 }
 
 #[test]
@@ -223,8 +233,7 @@ fn every_broken_scene_fails_with_its_expected_error() {
 fn a_good_scene_becomes_broken_by_each_edit() {
     // The corpus is derived from one good scene: make sure that scene is good, so each broken
     // file fails because of its own edit.
-    let base =
-        std::fs::read_to_string(root().join("tests/scenes/broken/poisson-half.toml")).unwrap();
+    let base = text_of("tests/scenes/broken/poisson-half.toml");
     let good = base.replace("poisson_ratio = 0.5", "poisson_ratio = 0.25");
     let dir = std::env::temp_dir().join(format!("pdsph-corpus-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -239,9 +248,7 @@ fn a_platen_may_share_particles_with_a_roller_on_another_component() {
     // The conflicting-boundaries scene pushes (velocity) a set that overlaps a fixed one. A
     // platen prescribing z only over a roller along x shares no component: accepted. The same
     // platen over a roller along z shares one: the conflict is named.
-    let base =
-        std::fs::read_to_string(root().join("tests/scenes/broken/conflicting-boundaries.toml"))
-            .unwrap();
+    let base = text_of("tests/scenes/broken/conflicting-boundaries.toml");
     let platen = base.replace(
         "condition = { velocity = { velocity = [0.0, 0.0, 1.0] } }",
         "condition = { velocity = { velocity = [0.0, 0.0, 1.0], components = [\"z\"] } }",
@@ -274,14 +281,11 @@ fn a_displacement_controlled_static_solve_of_a_bare_body_is_warned() {
     // Issue 5: a bare column pushed at one end converged to an hourglass mode, silently. The
     // lubricated unconfined column is such a solve; it carries zero-energy-mode control, and
     // without it the scene still loads but warns.
-    let text =
-        std::fs::read_to_string(root().join("scenes/soil-column-unconfined-lubricated.toml"))
-            .unwrap();
+    let text = text_of("scenes/soil-column-unconfined-lubricated.toml");
     let control = "[effects.zero_energy_control]\nmethod = \"silling\"\ncoefficient = 0.05\n";
     assert!(text.contains(control));
     let warned = |text: &str| {
-        let source = pdsph_io::scene::SceneSource::from_text("bare.toml", text);
-        let s = Scene::from_source(source).unwrap();
+        let s = load_text(text).unwrap();
         s.warnings.iter().any(|w| {
             w.path == "effects.zero_energy_control"
                 && w.message.contains("bodies.column")
@@ -296,15 +300,11 @@ fn a_displacement_controlled_static_solve_of_a_bare_body_is_warned() {
 fn an_axis_probe_on_a_gas_body_is_refused_when_the_scene_loads() {
     // A surface probe follows a solid's particles; on the charge it used to fail only at the
     // first series row, after the particles were generated and the solver built.
-    let text = std::fs::read_to_string(root().join("scenes/buried-charge.toml")).unwrap();
+    let text = text_of("scenes/buried-charge.toml");
     let probe = "{ surface_rise = { body = \"sand\"";
     assert!(text.contains(probe));
-    let load = |text: &str| {
-        let source = pdsph_io::scene::SceneSource::from_text("probe.toml", text);
-        Scene::from_source(source)
-    };
-    assert!(load(&text).is_ok());
-    let err = load(&text.replace(probe, "{ surface_rise = { body = \"c4\"")).unwrap_err();
+    assert!(load_text(&text).is_ok());
+    let err = load_text(&text.replace(probe, "{ surface_rise = { body = \"c4\"")).unwrap_err();
     let shown = err.to_string();
     assert!(
         shown.contains("surface_rise.body") && shown.contains("gas (SPH) body"),

@@ -1422,8 +1422,9 @@ fn solver_and_time(v: &mut V<'_>, scene: &SceneFile, any_solid: bool) {
                     v.f.warn(
                         "effects.zero_energy_control",
                         format!(
-                            "bodies.{name}: a displacement-controlled quasi-static solve of a \
-                             body without zero-energy-mode control: the bare tangent is \
+                            "bodies.{name}: a quasi-static solve with a prescribed velocity that \
+                             may act on this body (a velocity boundary naming it or naming no \
+                             body), which has no zero-energy-mode control: the bare tangent is \
                              singular in the hourglass modes, and the solve can converge to \
                              one (docs/peridynamics.md); [effects.zero_energy_control] on it \
                              removes them"
