@@ -288,7 +288,8 @@ where
         Ok((mine, probe, start))
     }
 
-    /// The rise of the ejecta front (the soil bubble) on an axis: the highest current position
+    /// The rise of the ejecta front on an axis (the bubble's leading particle; `surface_rise`
+    /// below follows the surface layer as material): the highest current position
     /// along the axis of the body's particles now within `axis_radius` of it, less the highest
     /// reference position of those within `axis_radius` of it at the start. The top layer's
     /// particles sit half a spacing below the surface they represent, so the rise, not their
@@ -297,7 +298,7 @@ where
     /// every bond (eroded, or fully damaged: dust) are not part of the bubble and do not
     /// count, unless `include_unbonded` says they do; fragments of two or more particles
     /// always do. With `surface_depth`, only particles that started within that depth of the
-    /// top (on the axis) count: the surface layer's own rise.
+    /// top (on the axis) count: the surface layer's leading particle.
     fn ejecta_height(&self, h: &sm::EjectaHeight) -> Result<f64, RunError> {
         let key = "output.series.quantities.ejecta_height";
         let geometry = (&h.surface_point[..], &h.axis[..], h.axis_radius);
