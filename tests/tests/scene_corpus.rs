@@ -294,6 +294,15 @@ fn a_displacement_controlled_static_solve_of_a_bare_body_is_warned() {
     };
     assert!(!warned(&text));
     assert!(warned(&text.replace(control, "")));
+    // The filters: control listing the column covers it; a push listing the column is one.
+    let listed = format!("{control}bodies = [\"column\"]\n");
+    assert!(!warned(&text.replace(control, &listed)));
+    let top = "[boundaries.top]\n";
+    assert!(text.contains(top));
+    let bare = text.replace(control, "");
+    assert!(warned(
+        &bare.replace(top, &format!("{top}bodies = [\"column\"]\n"))
+    ));
 }
 
 #[test]
