@@ -135,6 +135,16 @@ pub enum Precision {
     F64,
 }
 
+impl SceneFile {
+    /// True if body `b`'s material is a gas (an SPH body); false for solids and for a body
+    /// whose material is missing (validation names that).
+    pub fn is_gas_body(&self, b: &Body) -> bool {
+        self.materials
+            .get(&b.material)
+            .is_some_and(Material::is_gas)
+    }
+}
+
 impl Precision {
     /// `"f32"` or `"f64"`.
     pub fn name(self) -> &'static str {

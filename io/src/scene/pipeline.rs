@@ -88,12 +88,7 @@ impl Pipeline {
     /// The pipeline a scene asks for: only the stages of the effects it declares, only for the
     /// bodies they apply to.
     pub fn of(scene: &SceneFile) -> Pipeline {
-        let is_gas = |b: &Body| {
-            scene
-                .materials
-                .get(&b.material)
-                .is_some_and(Material::is_gas)
-        };
+        let is_gas = |b: &Body| scene.is_gas_body(b);
         let select = |f: &dyn Fn(&str, &Body) -> bool| -> Vec<String> {
             scene
                 .bodies

@@ -100,18 +100,11 @@ impl V<'_> {
                 format!("no body {body:?}"),
                 format!("one of {}", names(&scene.bodies)),
             ),
-            Some(b)
-                if scene
-                    .materials
-                    .get(&b.material)
-                    .is_some_and(Material::is_gas) =>
-            {
-                self.f.expected(
-                    format!("{q}.body"),
-                    format!("{body:?}, a gas (SPH) body"),
-                    "a peridynamic body: the probe follows a solid's surface",
-                )
-            }
+            Some(b) if scene.is_gas_body(b) => self.f.expected(
+                format!("{q}.body"),
+                format!("{body:?}, a gas (SPH) body"),
+                "a peridynamic body: the probe follows a solid's surface",
+            ),
             Some(_) => {}
         }
         let point = format!("{q}.surface_point");
@@ -1414,11 +1407,7 @@ fn solver_and_time(v: &mut V<'_>, scene: &SceneFile, any_solid: bool) {
                 })
             };
             for (name, body) in scene.bodies.iter() {
-                let gas = scene
-                    .materials
-                    .get(&body.material)
-                    .is_some_and(Material::is_gas);
-                if !gas && pushed(name) && !controlled(name) {
+                if !scene.is_gas_body(body) && pushed(name) && !controlled(name) {
                     v.f.warn(
                         "effects.zero_energy_control",
                         format!(
@@ -1432,12 +1421,7 @@ fn solver_and_time(v: &mut V<'_>, scene: &SceneFile, any_solid: bool) {
                     );
                 }
             }
-            if scene.bodies.iter().any(|(_, b)| {
-                scene
-                    .materials
-                    .get(&b.material)
-                    .is_some_and(Material::is_gas)
-            }) {
+            if scene.bodies.iter().any(|(_, b)| scene.is_gas_body(b)) {
                 v.f.expected(
                     "solver",
                     "a quasi-static solve of a scene with a gas",
