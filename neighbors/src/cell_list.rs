@@ -22,6 +22,8 @@ pub struct CellList<T: Real, const D: usize> {
     builder: ListBuilder,
     order: Vec<u32>,
     sorted: Vec<SVector<T, D>>,
+    /// The search radii in cell order (symmetric search with one radius per particle only).
+    sorted_r: Vec<T>,
     cell_of: Vec<u64>,
     dense_start: Vec<u32>,
     cursor: Vec<u32>,
@@ -166,6 +168,7 @@ impl<T: Real, const D: usize> CellList<T, D> {
             builder: ListBuilder::default(),
             order: Vec::new(),
             sorted: Vec::new(),
+            sorted_r: Vec::new(),
             cell_of: Vec::new(),
             dense_start: Vec::new(),
             cursor: Vec::new(),
@@ -289,8 +292,21 @@ where
         let abs = 1e-12 * extent;
 
         let pred = Predicate { radius, mode };
+        // How a candidate j is accepted, decided once per build: against a fixed r_i² (gather,
+        // or one radius for all), or against max(r_i, r_j)² with r_j read in cell order beside
+        // the positions (the symmetric search with one radius per particle).
+        let per_pair = match (mode, radius) {
+            (SearchMode::Symmetric, Radius::PerParticle(r)) => {
+                self.sorted_r.clear();
+                self.sorted_r
+                    .extend(self.order.iter().map(|&i| r[i as usize]));
+                true
+            }
+            _ => false,
+        };
         let order = &self.order;
         let sorted = &self.sorted;
+        let sorted_r = &self.sorted_r;
         let (dense_start, sparse_ids, sparse_start) =
             (&self.dense_start, &self.sparse_ids, &self.sparse_start);
         self.builder.build(rows.min(points.len()), out, |i, row| {
@@ -298,12 +314,7 @@ where
             let x: [f64; D] = core::array::from_fn(|k| xi[k].to_f64());
             let r = pred.query_radius(i, r_max).to_f64();
             let rp = r * (1.0 + rel) + abs;
-            // Gather with one radius per particle compares against a fixed r_i²; the symmetric
-            // mode needs max(r_i, r_j)² per candidate.
-            let gather_r2 = match mode {
-                SearchMode::Gather => Some(radius.of(i) * radius.of(i)),
-                SearchMode::Symmetric => None,
-            };
+            let r_i = radius.of(i);
             let mut scan = |lo: u64, hi: u64| {
                 let (a, b) = if dense {
                     (dense_start[lo as usize], dense_start[hi as usize + 1])
@@ -320,21 +331,28 @@ where
                 let slots = &mut row.spare_capacity_mut()[..b - a];
                 let mut m = 0;
                 let candidates = order[a..b].iter().zip(&sorted[a..b]);
-                match gather_r2 {
-                    Some(r2) => {
-                        for (&j, xj) in candidates {
-                            slots[m].write(j);
-                            m += ((j as usize != i) & (dist2(xi, xj) <= r2)) as usize;
-                        }
+                // Both loops are `Predicate::accepts`: d² ≤ r², r = r_i or max(r_i, r_j).
+                if per_pair {
+                    for ((&j, xj), &r_j) in candidates.zip(&sorted_r[a..b]) {
+                        slots[m].write(j);
+                        let r = r_i.max(r_j);
+                        m += ((j as usize != i) & (dist2(xi, xj) <= r * r)) as usize;
                     }
-                    None => {
-                        for (&j, xj) in candidates {
-                            slots[m].write(j);
-                            m += ((j as usize != i) & pred.accepts(i, j as usize, dist2(xi, xj)))
-                                as usize;
-                        }
+                } else {
+                    let r2 = r_i * r_i;
+                    for (&j, xj) in candidates {
+                        slots[m].write(j);
+                        m += ((j as usize != i) & (dist2(xi, xj) <= r2)) as usize;
                     }
                 }
+                debug_assert!(
+                    (0..m).all(|k| {
+                        // SAFETY: slots 0..m were written above.
+                        let j = unsafe { slots[k].assume_init() } as usize;
+                        pred.accepts(i, j, dist2(xi, &points[j]))
+                    }),
+                    "the scan accepts what the predicate accepts"
+                );
                 // SAFETY: the first `m` spare slots were initialised by `write` above, and
                 // `m <= b - a <= capacity - base` by the `reserve`.
                 unsafe { row.set_len(base + m) };

@@ -139,6 +139,39 @@ fn lattice_ties_agree() {
     );
 }
 
+/// The same in f64 and 3D (where the cell list scans four candidates at a time on AVX2
+/// machines), in both modes: a unit lattice, whose squared distances and radii are exact
+/// integers, with one radius and with radii of 1 and 2 by turns (so that max(r_i, r_j) ties).
+#[test]
+fn lattice_ties_agree_f64_3d_both_modes() {
+    let x = neighbors::lattice::cell_centred::<f64, 3>([9, 10, 11], 1.0, [-4.0, 2.0, 0.0]);
+    let radii: Vec<f64> = (0..x.len()).map(|i| [1.0, 2.0][i % 2]).collect();
+    for (radius, mode) in [
+        (Radius::Uniform(2.0), SearchMode::Gather),
+        (Radius::Uniform(2.0), SearchMode::Symmetric),
+        (Radius::PerParticle(&radii), SearchMode::Gather),
+        (Radius::PerParticle(&radii), SearchMode::Symmetric),
+    ] {
+        let brute = BruteForce::new().find(&x, radius, mode).unwrap();
+        let ties = (0..x.len())
+            .flat_map(|i| brute.neighbors(i).iter().map(move |&j| (i, j as usize)))
+            .filter(|&(i, j)| {
+                let r = match mode {
+                    SearchMode::Gather => radius.of(i),
+                    SearchMode::Symmetric => radius.of(i).max(radius.of(j)),
+                };
+                (x[i] - x[j]).norm_squared() == r * r
+            })
+            .count();
+        assert!(ties > 0, "{mode:?}: no pair at the radius");
+        assert_eq!(
+            CellList::new().find(&x, radius, mode).unwrap(),
+            brute,
+            "{mode:?}"
+        );
+    }
+}
+
 /// 1D: the cell list degenerates to a sorted sweep.
 #[test]
 fn one_dimension() {
