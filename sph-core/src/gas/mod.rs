@@ -500,19 +500,21 @@ pub struct GasDiagnostics<const D: usize> {
 }
 
 /// A neighbour's data, packed for the pair loops. (`repr(C)`: the AVX2 builds load x and the
-/// scalars by offset.)
+/// scalars by offset. In f64 3D a record is two cache lines, aligned: the first holds what
+/// the compaction to the entries within reach and the correction matrices read, x, κ²h², v
+/// and V.)
 #[derive(Clone, Copy, Debug)]
-#[repr(C)]
+#[repr(C, align(64))]
 struct Nb<T: Real, const D: usize> {
     x: SVector<T, D>,
+    /// (κ h)², the squared support radius.
+    s2: T,
     v: SVector<T, D>,
-    m: T,
     vol: T,
+    m: T,
     rho: T,
     h: T,
     inv_h: T,
-    /// (κ h)², the squared support radius.
-    s2: T,
     /// The neighbour-side weight times P (mass form: m P; volume form: V p).
     wpr: T,
     c: T,
@@ -1321,14 +1323,23 @@ where
                 });
         }
         self.fill_ghosts();
-        // 6. Correction matrices.
+        // 6. The entries within reach, once for both pair loops.
+        let var_h = !matches!(self.cfg.smoothing, SmoothingLength::Fixed)
+            || self.state.h.iter().any(|&h| h != self.state.h[0]);
+        {
+            let (nb, pairs) = (&self.nb, &mut self.pairs);
+            if var_h {
+                pairs.compact(&|a, row, out| within_reach_dispatch::<T, D, true>(nb, row, a, out));
+            } else {
+                pairs.compact(&|a, row, out| within_reach_dispatch::<T, D, false>(nb, row, a, out));
+            }
+        }
+        // 7. Correction matrices.
         let corrected = self.cfg.gradient == GradientForm::Corrected;
         if corrected {
             self.corrections();
         }
-        // 7. Rates.
-        let var_h = !matches!(self.cfg.smoothing, SmoothingLength::Fixed)
-            || self.state.h.iter().any(|&h| h != self.state.h[0]);
+        // 8. Rates.
         let visc = self.cfg.viscosity.is_some();
         macro_rules! pass {
             ($($c:literal $h:literal $v:literal $w:literal),*) => {
@@ -1377,8 +1388,8 @@ where
             .into_par_iter()
             .enumerate()
             .with_min_len(MIN_LEN)
-            .for_each_init(Vec::new, |within, (a, (minv, q, fb))| {
-                let mut m = moment_dispatch(kernel, nb, list.neighbors(a), a, within);
+            .for_each(|(a, (minv, q, fb))| {
+                let mut m = moment_dispatch(kernel, nb, list.within(a), a);
                 if let Some(e) = extra.get(a) {
                     m += e;
                 }
@@ -1428,8 +1439,8 @@ where
             .par_iter_mut()
             .enumerate()
             .with_min_len(MIN_LEN)
-            .for_each_init(Vec::new, |within, (a, out)| {
-                *out = ctx.rates_dispatch::<CORR, VARH, VISC, VOL>(list.neighbors(a), a, within);
+            .for_each(|(a, out)| {
+                *out = ctx.rates_dispatch::<CORR, VARH, VISC, VOL>(list.within(a), a);
             });
     }
 }
@@ -1502,26 +1513,24 @@ impl<T: Real, const D: usize, K: Kernel<T, D>> RateContext<'_, T, D, K> {
     #[inline(always)]
     fn rates_dispatch<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
         &self,
-        row: &[u32],
+        within: &[u32],
         a: usize,
-        within: &mut Vec<u32>,
     ) -> Rate<T, D> {
         #[cfg(target_arch = "x86_64")]
-        if let Some(r) = simd::rates_f64x3::<T, D, K, CORR, VARH, VISC, VOL>(self, row, a, within) {
+        if let Some(r) = simd::rates_f64x3::<T, D, K, CORR, VARH, VISC, VOL>(self, within, a) {
             return r;
         }
-        self.rates::<CORR, VARH, VISC, VOL>(row, a, within)
+        self.rates::<CORR, VARH, VISC, VOL>(within, a)
     }
 
-    /// Particle `a`'s rates over its row: the portable build. The sums are taken by position
-    /// among the entries within reach (see [`moment`]); `within` is scratch space.
+    /// Particle `a`'s rates over the entries of its row within reach of the pair (`within`,
+    /// from [`within_reach`]): the portable build. The sums are taken by position (see
+    /// [`moment`]).
     fn rates<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
         &self,
-        row: &[u32],
+        within: &[u32],
         a: usize,
-        within: &mut Vec<u32>,
     ) -> Rate<T, D> {
-        self.within_reach::<VARH>(row, a, within);
         let mut parts = [RateSums::zero(); 4];
         parts[0].kernel_sum = self.kernel_sum_init(a);
         let mut mu_max = T::zero();
@@ -1529,16 +1538,6 @@ impl<T: Real, const D: usize, K: Kernel<T, D>> RateContext<'_, T, D, K> {
             self.entry::<CORR, VARH, VISC, VOL>(a, j as usize, &mut parts[c % 4], &mut mu_max);
         }
         self.finish::<CORR, VOL>(a, sum_parts(parts), mu_max)
-    }
-
-    /// The entries of A's row within reach of the pair, in row order, into `within` (both
-    /// builds).
-    #[inline(always)]
-    fn within_reach<const VARH: bool>(&self, row: &[u32], a: usize, within: &mut Vec<u32>) {
-        let na = &self.nb[a];
-        compact(row, within, |b| {
-            !(norm2(&(na.x - self.nb[b].x)) >= self.reach2::<VARH>(a, b))
-        });
     }
 
     /// The squared reach of the pair A, B: A's support, or the larger of both (`VARH`).
@@ -1687,33 +1686,30 @@ fn mat_vec<T: Real, const D: usize>(m: &SMatrix<T, D, D>, x: &SVector<T, D>) -> 
 fn moment_dispatch<T: Real, const D: usize, K: Kernel<T, D>>(
     kernel: &K,
     nb: &[Nb<T, D>],
-    row: &[u32],
+    within: &[u32],
     a: usize,
-    within: &mut Vec<u32>,
 ) -> SMatrix<T, D, D> {
     #[cfg(target_arch = "x86_64")]
-    if let Some(m) = simd::moment_f64x3(kernel, nb, row, a, within) {
+    if let Some(m) = simd::moment_f64x3(kernel, nb, within, a) {
         return m;
     }
-    moment(kernel, nb, row, a, within)
+    moment(kernel, nb, within, a)
 }
 
-/// M_A of Eq. (29) over particle `a`'s row `row` without the terms from outside the gas: the
-/// portable build. Like every sum of the pair loops it is taken by position: the entries of
-/// the row within reach (here A's support) in row order, the c-th of them into part c mod 4,
-/// and the four parts added at the end ([`sum_parts`]). The AVX2 builds hold the parts as the
-/// four lanes of their registers, one entry per lane, so both builds are bitwise equal; and
-/// since only entries within reach count, the sums do not depend on the Verlet skin (the
-/// entries beyond both supports). `within` is scratch space.
+/// M_A of Eq. (29) without the terms from outside the gas, over the entries of A's row within
+/// reach of the pair (`within`, from [`within_reach`]; the terms outside A's own support are
+/// zero): the portable build. Like every sum of the pair loops it is taken by position: the
+/// c-th entry within reach into part c mod 4, and the four parts added at the end
+/// ([`sum_parts`]). The AVX2 builds hold the parts as the four lanes of their registers, one
+/// entry per lane, so both builds are bitwise equal; and since only entries within reach
+/// count, the sums do not depend on the Verlet skin (the entries beyond both supports).
 fn moment<T: Real, const D: usize, K: Kernel<T, D>>(
     kernel: &K,
     nb: &[Nb<T, D>],
-    row: &[u32],
+    within: &[u32],
     a: usize,
-    within: &mut Vec<u32>,
 ) -> SMatrix<T, D, D> {
     let na = &nb[a];
-    within_support(nb, row, a, within);
     let mut parts = [SMatrix::<T, D, D>::zeros(); 4];
     for (c, &j) in within.iter().enumerate() {
         if let Some(t) = moment_term(kernel, na, &nb[j as usize]) {
@@ -1723,31 +1719,42 @@ fn moment<T: Real, const D: usize, K: Kernel<T, D>>(
     sum_parts(parts)
 }
 
-/// The entries of A's row within A's support, in row order, into `within` (both builds).
+/// [`within_reach`] by the AVX2 build where it applies, else by the portable one.
 #[inline(always)]
-fn within_support<T: Real, const D: usize>(
+fn within_reach_dispatch<T: Real, const D: usize, const VARH: bool>(
     nb: &[Nb<T, D>],
     row: &[u32],
     a: usize,
-    within: &mut Vec<u32>,
-) {
-    let na = &nb[a];
-    compact(row, within, |b| !(norm2(&(na.x - nb[b].x)) >= na.s2));
+    out: &mut [u32],
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(m) = simd::within_reach_f64x3::<T, D, VARH>(nb, row, a, out) {
+        return m;
+    }
+    within_reach::<T, D, VARH>(nb, row, a, out)
 }
 
-/// The entries of `row` that `keep` (by neighbour index), in order, into `within`.
+/// The entries of A's row within reach of the pair (A's support, or with `VARH` the larger of
+/// both), in row order, to the front of `out` (as long as the row); returns how many. Both
+/// pair loops run over these (`Pairs::within`).
 #[inline(always)]
-fn compact(row: &[u32], within: &mut Vec<u32>, keep: impl Fn(usize) -> bool) {
+fn within_reach<T: Real, const D: usize, const VARH: bool>(
+    nb: &[Nb<T, D>],
+    row: &[u32],
+    a: usize,
+    out: &mut [u32],
+) -> usize {
     // Branch-free: every entry is written, and the end advances past the kept ones only (the
     // test fails for about a third of a Verlet list's entries, unpredictably).
-    within.clear();
-    within.resize(row.len(), 0);
+    let na = &nb[a];
     let mut m = 0;
     for &j in row {
-        within[m] = j;
-        m += usize::from(keep(j as usize));
+        let b = &nb[j as usize];
+        let reach2 = if VARH { na.s2.max(b.s2) } else { na.s2 };
+        out[m] = j;
+        m += usize::from(!(norm2(&(na.x - b.x)) >= reach2));
     }
-    within.truncate(m);
+    m
 }
 
 /// V_B (W′/r)(h_A) x_AB ⊗ x_AB, the term of M_A that B subtracts, if B is within A's support.

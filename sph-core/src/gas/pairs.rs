@@ -15,6 +15,10 @@ pub(crate) struct Pairs {
     indices: Vec<u32>,
     t_offsets: Vec<usize>,
     t_indices: Vec<u32>,
+    /// Per evaluation: each row's entries within reach, in row order, at the start of the
+    /// row's own slot of `indices`' layout (`reach_len` of them).
+    reach: Vec<u32>,
+    reach_len: Vec<u32>,
 }
 
 impl Pairs {
@@ -22,6 +26,34 @@ impl Pairs {
     #[inline(always)]
     pub fn neighbors(&self, i: usize) -> &[u32] {
         &self.indices[self.offsets[i]..self.offsets[i + 1]]
+    }
+
+    /// The entries of row `i` within reach at the last [`Pairs::compact`], in row order.
+    #[inline(always)]
+    pub fn within(&self, i: usize) -> &[u32] {
+        let start = self.offsets[i];
+        &self.reach[start..start + self.reach_len[i] as usize]
+    }
+
+    /// Each row's entries within reach, once per evaluation for every pair loop that follows:
+    /// `keep(i, row, out)` writes row `i`'s kept entries, in order, to the front of `out` (as
+    /// long as the row) and returns how many. Rows run in parallel over fixed halvings of the
+    /// particle range, so the result does not depend on the threads.
+    pub fn compact<F>(&mut self, keep: &F)
+    where
+        F: Fn(usize, &[u32], &mut [u32]) -> usize + Sync,
+    {
+        let rows = self.offsets.len().saturating_sub(1);
+        self.reach.resize(self.indices.len(), 0);
+        self.reach_len.resize(rows, 0);
+        split_rows(
+            0..rows,
+            &self.offsets,
+            &self.indices,
+            &mut self.reach,
+            &mut self.reach_len,
+            keep,
+        );
     }
 
     /// Number of rows.
@@ -112,6 +144,38 @@ impl Pairs {
     }
 }
 
+/// Rows at or below which [`split_rows`] stops halving.
+const LEAF_ROWS: usize = 256;
+
+/// `Pairs::compact` over `range`, whose rows' slots are `reach` (starting at the first row's
+/// offset) and whose counts are `len`.
+fn split_rows<F>(
+    range: core::ops::Range<usize>,
+    offsets: &[usize],
+    indices: &[u32],
+    reach: &mut [u32],
+    len: &mut [u32],
+    keep: &F,
+) where
+    F: Fn(usize, &[u32], &mut [u32]) -> usize + Sync,
+{
+    let base = offsets[range.start];
+    if range.len() <= LEAF_ROWS {
+        for (i, n) in range.zip(len.iter_mut()) {
+            let (a, b) = (offsets[i], offsets[i + 1]);
+            *n = keep(i, &indices[a..b], &mut reach[a - base..b - base]) as u32;
+        }
+        return;
+    }
+    let mid = range.start + range.len() / 2;
+    let (reach_lo, reach_hi) = reach.split_at_mut(offsets[mid] - base);
+    let (len_lo, len_hi) = len.split_at_mut(mid - range.start);
+    rayon::join(
+        || split_rows(range.start..mid, offsets, indices, reach_lo, len_lo, keep),
+        || split_rows(mid..range.end, offsets, indices, reach_hi, len_hi, keep),
+    );
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -146,6 +210,51 @@ mod tests {
         assert_eq!(p.rows(), 100);
         for i in 0..100 {
             assert_eq!(p.neighbors(i), sym.neighbors(i), "row {i}");
+        }
+    }
+
+    /// `compact` keeps, row by row and in order, what the rule keeps, over more rows than one
+    /// leaf of the halving (so the split slots are exercised), and a second pass overwrites
+    /// the first.
+    #[test]
+    fn compacted_rows_are_the_kept_entries_in_order() {
+        let n = 3 * LEAF_ROWS + 17;
+        let x: Vec<Vector2<f64>> = (0..n)
+            .map(|i| Vector2::new((i % 37) as f64, (i / 37) as f64))
+            .collect();
+        let list = BruteForce::new()
+            .find(&x, Radius::Uniform(2.5), SearchMode::Gather)
+            .unwrap();
+        let mut p = Pairs::default();
+        p.copy_rows(&list, n);
+        for modulus in [2u32, 3] {
+            let keep = |i: usize, row: &[u32], out: &mut [u32]| {
+                let mut m = 0;
+                for &j in row {
+                    if (j + i as u32).is_multiple_of(modulus) {
+                        out[m] = j;
+                        m += 1;
+                    }
+                }
+                m
+            };
+            p.compact(&keep);
+            let mut kept = 0;
+            for i in 0..n {
+                let expected: Vec<u32> = p
+                    .neighbors(i)
+                    .iter()
+                    .copied()
+                    .filter(|&j| (j + i as u32).is_multiple_of(modulus))
+                    .collect();
+                assert_eq!(
+                    p.within(i),
+                    expected.as_slice(),
+                    "row {i}, modulus {modulus}"
+                );
+                kept += expected.len();
+            }
+            assert!(kept > 0 && kept < p.total());
         }
     }
 }

@@ -1,8 +1,8 @@
 //! The AVX2 builds of the pair loops for f64 in 3D with the cubic spline, selected at run time
 //! (`neighbors::simd`; `PDSPH_NO_SIMD=1` selects the portable build).
 //!
-//! The row first compacted to the entries within reach (the same code as the portable build's),
-//! then four of them at a time, one per lane: the neighbours' records gathered and transposed
+//! Both loops run over the entries of a row within reach (compacted once per evaluation, four
+//! entries at a time, `within_reach_avx2`), four of them at a time, one per lane: the neighbours' records gathered and transposed
 //! into component registers, the kernel in four lanes, and each sum's four parts (see `moment`)
 //! the lanes of one register. A last, short group's missing lanes, and the skipped lanes of the
 //! viscosity's approach test (`!(v·x < 0)`, as the portable build's skip), are masked: the term
@@ -11,7 +11,7 @@
 //! x + t where it counts (up to the sign bit of a NaN t) and x where masked. Tests compare every
 //! particle of both builds bit for bit (NaN as NaN).
 
-use super::{Nb, Rate, RateContext, RateSums, within_support};
+use super::{Nb, Rate, RateContext, RateSums, within_reach};
 use crate::CubicSpline;
 use crate::kernel::avx2::{cubic_spline_dw_dr_over_r, cubic_spline_w_unit};
 use nalgebra::{Matrix3, SMatrix, Vector3};
@@ -32,17 +32,32 @@ fn applies<T: Real, const D: usize, K: 'static>() -> bool {
 pub(super) fn moment_f64x3<T: Real, const D: usize, K: 'static>(
     _kernel: &K,
     nb: &[Nb<T, D>],
-    row: &[u32],
+    within: &[u32],
     a: usize,
-    within: &mut Vec<u32>,
 ) -> Option<SMatrix<T, D, D>> {
     if !applies::<T, D, K>() {
         return None;
     }
     let nb = same_slice::<_, Nb<f64, 3>>(nb)?;
     // SAFETY: AVX2 is present (`avx2_available` checked it at run time).
-    let m = unsafe { moment_avx2(nb, row, a, within) };
+    let m = unsafe { moment_avx2(nb, within, a) };
     same::<Matrix3<f64>, SMatrix<T, D, D>>(&m).copied()
+}
+
+/// `within_reach` by the AVX2 build, when it applies (f64 in 3D, any kernel; else `None`).
+#[inline(always)]
+pub(super) fn within_reach_f64x3<T: Real, const D: usize, const VARH: bool>(
+    nb: &[Nb<T, D>],
+    row: &[u32],
+    a: usize,
+    out: &mut [u32],
+) -> Option<usize> {
+    if !(is_f64x3::<T, D>() && avx2_available()) {
+        return None;
+    }
+    let nb = same_slice::<_, Nb<f64, 3>>(nb)?;
+    // SAFETY: AVX2 is present (`avx2_available` checked it at run time).
+    Some(unsafe { within_reach_avx2::<VARH>(nb, row, a, out) })
 }
 
 /// One scalar field of four neighbours as a register (lane k: entry k).
@@ -87,21 +102,25 @@ fn group(g: &[u32], a: usize) -> ([u32; 4], __m256d) {
 }
 
 /// The entries of A's row within reach (A's support, or with `VARH` the larger of both), in
-/// row order, into `within`: `within_support` and `RateContext::within_reach`, four entries
-/// at a time, the same test lane by lane (`!(r² ≥ reach²)`, with reach² as f64::max gives
-/// it), the indices written branch-free.
+/// row order, to the front of `out`: `within_reach` four entries at a time, the same test
+/// lane by lane (`!(r² ≥ reach²)`, with reach² as f64::max gives it), the indices written
+/// branch-free; returns how many.
 #[target_feature(enable = "avx2")]
-fn within_avx2<const VARH: bool>(nb: &[Nb<f64, 3>], row: &[u32], a: usize, within: &mut Vec<u32>) {
+fn within_reach_avx2<const VARH: bool>(
+    nb: &[Nb<f64, 3>],
+    row: &[u32],
+    a: usize,
+    out: &mut [u32],
+) -> usize {
     let na = &nb[a];
     let xa = [0, 1, 2].map(|i| _mm256_set1_pd(na.x[i]));
     let s2a = _mm256_set1_pd(na.s2);
-    within.clear();
-    within.resize(row.len(), 0);
+    let within = &mut out[..row.len()];
     let mut m = 0;
     let grouped = row.len() / 4 * 4;
     for g in row[..grouped].chunks_exact(4) {
         let j: &[u32; 4] = g.try_into().expect("four entries");
-        let [x0, x1, x2, _] = record4::<0>(nb, j);
+        let [x0, x1, x2, s2b] = record4::<0>(nb, j);
         let xb = [x0, x1, x2];
         let d = [0, 1, 2].map(|i| _mm256_sub_pd(xa[i], xb[i]));
         let r2 = _mm256_add_pd(
@@ -110,13 +129,10 @@ fn within_avx2<const VARH: bool>(nb: &[Nb<f64, 3>], row: &[u32], a: usize, withi
         );
         let reach2 = if !VARH {
             s2a
+        } else if na.s2.is_nan() {
+            s2b
         } else {
-            let s2b = gather(nb, j, |b| b.s2);
-            if na.s2.is_nan() {
-                s2b
-            } else {
-                _mm256_max_pd(s2b, s2a)
-            }
+            _mm256_max_pd(s2b, s2a)
         };
         let bits = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_NGE_UQ>(r2, reach2));
         // m ≤ the entries seen so far, so m + 3 < row.len() here.
@@ -131,18 +147,17 @@ fn within_avx2<const VARH: bool>(nb: &[Nb<f64, 3>], row: &[u32], a: usize, withi
         within[m] = j;
         m += usize::from(!(super::norm2(&(na.x - b.x)) >= reach2));
     }
-    within.truncate(m);
+    debug_assert!({
+        let mut portable = vec![0; row.len()];
+        let k = within_reach::<f64, 3, VARH>(nb, row, a, &mut portable);
+        portable[..k] == within[..m]
+    });
+    m
 }
 
 /// See `moment` (the portable build).
 #[target_feature(enable = "avx2")]
-fn moment_avx2(nb: &[Nb<f64, 3>], row: &[u32], a: usize, within: &mut Vec<u32>) -> Matrix3<f64> {
-    within_avx2::<false>(nb, row, a, within);
-    debug_assert!({
-        let mut portable = Vec::new();
-        within_support(nb, row, a, &mut portable);
-        portable == *within
-    });
+fn moment_avx2(nb: &[Nb<f64, 3>], within: &[u32], a: usize) -> Matrix3<f64> {
     let na = &nb[a];
     let xa = [0, 1, 2].map(|i| _mm256_set1_pd(na.x[i]));
     let (s2a, inv_h) = (_mm256_set1_pd(na.s2), _mm256_set1_pd(na.inv_h));
@@ -185,9 +200,8 @@ pub(super) fn rates_f64x3<
     const VOL: bool,
 >(
     ctx: &RateContext<'_, T, D, K>,
-    row: &[u32],
+    within: &[u32],
     a: usize,
-    within: &mut Vec<u32>,
 ) -> Option<Rate<T, D>> {
     if !applies::<T, D, K>() {
         return None;
@@ -198,13 +212,13 @@ pub(super) fn rates_f64x3<
         &*(ctx as *const RateContext<'_, T, D, K> as *const RateContext<'_, f64, 3, CubicSpline>)
     };
     // SAFETY: AVX2 is present (`avx2_available` checked it at run time).
-    let r = unsafe { rates_avx2::<CORR, VARH, VISC, VOL>(ctx, row, a, within) };
+    let r = unsafe { rates_avx2::<CORR, VARH, VISC, VOL>(ctx, within, a) };
     same::<Rate<f64, 3>, Rate<T, D>>(&r).copied()
 }
 
 /// Scalars `OFF..OFF + 4` of four neighbours' records as registers: lane k of register i is
-/// scalar OFF + i of entry k (`Nb` is repr(C), 16 f64: x, v, m, vol | rho, h, 1/h, κ²h² | wpr,
-/// c, pr, padding).
+/// scalar OFF + i of entry k (`Nb` is repr(C), 16 f64: x, κ²h² | v, vol | m, rho, h, 1/h |
+/// wpr, c, pr, padding).
 #[inline]
 #[target_feature(enable = "avx2")]
 fn record4<const OFF: usize>(nb: &[Nb<f64, 3>], j: &[u32; 4]) -> [__m256d; 4] {
@@ -277,16 +291,9 @@ fn q4(q: &[Matrix3<f64>], j: &[u32; 4]) -> [[__m256d; 3]; 3] {
 #[target_feature(enable = "avx2")]
 fn rates_avx2<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
     ctx: &RateContext<'_, f64, 3, CubicSpline>,
-    row: &[u32],
+    within: &[u32],
     a: usize,
-    within: &mut Vec<u32>,
 ) -> Rate<f64, 3> {
-    within_avx2::<VARH>(ctx.nb, row, a, within);
-    debug_assert!({
-        let mut portable = Vec::new();
-        ctx.within_reach::<VARH>(row, a, &mut portable);
-        portable == *within
-    });
     let nb = ctx.nb;
     let na = &nb[a];
     let c = _mm256_set1_pd;
@@ -307,14 +314,14 @@ fn rates_avx2<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: b
     for g in within.chunks(4) {
         let (j, valid) = group(g, a);
         let j = &j;
-        let [x0, x1, x2, v0] = record4::<0>(nb, j);
+        let [x0, x1, x2, s2_b] = record4::<0>(nb, j);
         let d = [
             _mm256_sub_pd(xa[0], x0),
             _mm256_sub_pd(xa[1], x1),
             _mm256_sub_pd(xa[2], x2),
         ];
         let r2 = dot3(&d, &d);
-        let [rho_b, h_b, inv_h_b, s2_b] = record4::<8>(nb, j);
+        let [m_b, rho_b, h_b, inv_h_b] = record4::<8>(nb, j);
         // na.s2.max(b.s2): f64::max returns the other operand of a NaN.
         let reach2 = if !VARH {
             s2a
@@ -324,7 +331,7 @@ fn rates_avx2<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: b
             _mm256_max_pd(s2_b, s2a)
         };
         let inside = _mm256_and_pd(valid, _mm256_cmp_pd::<_CMP_NGE_UQ>(r2, reach2));
-        let [v1, v2, m_b, vol_b] = record4::<4>(nb, j);
+        let [v0, v1, v2, vol_b] = record4::<4>(nb, j);
         let [wpr_b, c_b, _, _] = record4::<12>(nb, j);
         let r = _mm256_sqrt_pd(r2);
         let inv_r = _mm256_div_pd(one, r);
@@ -413,7 +420,7 @@ fn rates_avx2<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: b
 
 #[cfg(test)]
 mod tests {
-    use super::super::{Boundary, GasConfig, GasParticles, GasSolver, moment};
+    use super::super::{Boundary, GasConfig, GasParticles, GasSolver, moment, within_reach};
     use super::super::{Rate, RateContext};
     use super::*;
     use crate::IdealGas;
@@ -461,25 +468,57 @@ mod tests {
         }
         for periodic in [false, true] {
             let s = gas(periodic);
-            let mut skipped = 0;
+            let (mut skipped, mut entries) = (0, 0);
             for a in 0..s.state.len() {
-                let row = s.pairs.neighbors(a);
-                let portable = moment(&CubicSpline, &s.nb, row, a, &mut Vec::new());
+                // The solver's lists: the gas's smoothing lengths vary, so within the larger
+                // of both supports, and some entries outside A's own.
+                let within = s.pairs.within(a);
+                let portable = moment(&CubicSpline, &s.nb, within, a);
                 // SAFETY: AVX2 is present (checked above).
-                let fast = unsafe { moment_avx2(&s.nb, row, a, &mut Vec::new()) };
+                let fast = unsafe { moment_avx2(&s.nb, within, a) };
                 let bits = |m: &Matrix3<f64>| m.map(f64::to_bits);
                 assert_eq!(
                     bits(&portable),
                     bits(&fast),
                     "particle {a}, periodic {periodic}"
                 );
-                skipped += row
+                skipped += within
                     .iter()
                     .filter(|&&j| (s.nb[a].x - s.nb[j as usize].x).norm_squared() >= s.nb[a].s2)
                     .count();
+                entries += within.len();
             }
             // Both sides of the support test were compared.
-            assert!(skipped > 0 && skipped < s.pairs.total(), "{skipped}");
+            assert!(skipped > 0 && skipped < entries, "{skipped} of {entries}");
+        }
+    }
+
+    /// The entries within reach from both builds, for both reach rules, free and periodic: the
+    /// same entries in the same order, and both sides of the test met.
+    #[test]
+    fn the_avx2_compaction_equals_the_portable_one() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            eprintln!("no AVX2 on this machine: only the portable build runs");
+            return;
+        }
+        fn compare<const VARH: bool>(s: &GasSolver<f64, 3, CubicSpline, IdealGas<f64>>) {
+            let (mut kept, mut total) = (0, 0);
+            for a in 0..s.state.len() {
+                let row = s.pairs.neighbors(a);
+                let (mut p, mut f) = (vec![0; row.len()], vec![0; row.len()]);
+                let m = within_reach::<f64, 3, VARH>(&s.nb, row, a, &mut p);
+                // SAFETY: AVX2 is present (checked by the caller).
+                let k = unsafe { within_reach_avx2::<VARH>(&s.nb, row, a, &mut f) };
+                assert_eq!(p[..m], f[..k], "particle {a}, varying h {VARH}");
+                kept += m;
+                total += row.len();
+            }
+            assert!(kept > 0 && kept < total, "{kept} of {total}");
+        }
+        for periodic in [false, true] {
+            let s = gas(periodic);
+            compare::<false>(&s);
+            compare::<true>(&s);
         }
     }
 
@@ -510,12 +549,15 @@ mod tests {
                 .map(|x| if x.is_nan() { u64::MAX } else { x.to_bits() })
             };
             let mut viscous = 0;
+            let mut out = Vec::new();
             for a in 0..n {
                 let row = rows.neighbors(a);
-                let portable = ctx.rates::<CORR, VARH, VISC, VOL>(row, a, &mut Vec::new());
+                out.resize(row.len(), 0);
+                let m = within_reach::<f64, 3, VARH>(ctx.nb, row, a, &mut out);
+                let within = &out[..m];
+                let portable = ctx.rates::<CORR, VARH, VISC, VOL>(within, a);
                 // SAFETY: AVX2 is present (checked by the caller).
-                let fast =
-                    unsafe { rates_avx2::<CORR, VARH, VISC, VOL>(ctx, row, a, &mut Vec::new()) };
+                let fast = unsafe { rates_avx2::<CORR, VARH, VISC, VOL>(ctx, within, a) };
                 assert_eq!(
                     bits(&portable),
                     bits(&fast),
@@ -524,7 +566,7 @@ mod tests {
                     ctx.floor
                 );
                 let na = &ctx.nb[a];
-                viscous += row
+                viscous += within
                     .iter()
                     .filter(|&&j| {
                         let b = &ctx.nb[j as usize];
