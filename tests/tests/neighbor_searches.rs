@@ -139,8 +139,8 @@ fn lattice_ties_agree() {
     );
 }
 
-/// The same in f64 and 3D (where the cell list scans four candidates at a time on AVX2
-/// machines), in both modes: a unit lattice, whose squared distances and radii are exact
+/// The same in f64 and 3D, in both modes (the cell list's symmetric scan reads r_j from its
+/// cell-ordered copy of the radii): a unit lattice, whose squared distances and radii are exact
 /// integers, with one radius and with radii of 1 and 2 by turns (so that max(r_i, r_j) ties).
 #[test]
 fn lattice_ties_agree_f64_3d_both_modes() {

@@ -495,7 +495,8 @@ pub struct GasDiagnostics<const D: usize> {
     pub rebuilds: u64,
     /// Ghost particles of the current list.
     pub ghosts: usize,
-    /// Directed pairs visited by the last rate evaluation (list entries of real particles).
+    /// Entries of the real particles' Verlet lists (directed pairs within the support and
+    /// skin; the pair loops visit those of them within reach).
     pub pairs: usize,
 }
 

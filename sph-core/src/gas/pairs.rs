@@ -46,6 +46,9 @@ impl Pairs {
         let rows = self.offsets.len().saturating_sub(1);
         self.reach.resize(self.indices.len(), 0);
         self.reach_len.resize(rows, 0);
+        if rows == 0 {
+            return;
+        }
         split_rows(
             0..rows,
             &self.offsets,
@@ -69,6 +72,8 @@ impl Pairs {
 
     /// The first `rows` rows of a list that is already symmetric.
     pub fn copy_rows(&mut self, list: &NeighborList, rows: usize) {
+        // A new layout: the compacted rows of the old one mean nothing until `compact` runs.
+        self.reach_len.clear();
         self.offsets.clear();
         self.offsets.extend_from_slice(&list.offsets()[..=rows]);
         self.indices.clear();
@@ -78,6 +83,7 @@ impl Pairs {
 
     /// The first `rows` rows of G ∪ Gᵀ for a gather list G (over `rows` or more particles).
     pub fn symmetrise(&mut self, g: &NeighborList, rows: usize) {
+        self.reach_len.clear();
         // Transpose restricted to targets < rows; filled by ascending source, so sorted.
         self.t_offsets.clear();
         self.t_offsets.resize(rows + 1, 0);

@@ -1,9 +1,9 @@
 //! The AVX2 builds of the pair loops for f64 in 3D with the cubic spline, selected at run time
 //! (`neighbors::simd`; `PDSPH_NO_SIMD=1` selects the portable build).
 //!
-//! Both loops run over the entries of a row within reach (compacted once per evaluation, four
-//! entries at a time, `within_reach_avx2`), four of them at a time, one per lane: the neighbours' records gathered and transposed
-//! into component registers, the kernel in four lanes, and each sum's four parts (see `moment`)
+//! Both loops run over the entries of a row within reach (compacted once per evaluation by
+//! `within_reach_avx2`), four of them at a time, one per lane: the neighbours' records gathered
+//! and transposed into component registers, the kernel in four lanes, and each sum's four parts (see `moment`)
 //! the lanes of one register. A last, short group's missing lanes, and the skipped lanes of the
 //! viscosity's approach test (`!(v·x < 0)`, as the portable build's skip), are masked: the term
 //! masked to +0 after the product and subtracted (x − (+0) = x for every x, −0 included), or,
