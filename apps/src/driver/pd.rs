@@ -336,19 +336,14 @@ where
         let key = "output.series.quantities.surface_rise";
         let geometry = (&h.surface_point[..], &h.axis[..], h.axis_radius);
         let (mine, probe, start) = self.axis_probe(key, &h.body, geometry)?;
-        let reference = &self.solver.body().reference;
-        let volume = &self.solver.body().volume;
-        let u = self.u();
-        let (mut vu, mut v) = (0.0, 0.0);
-        for &a in &mine {
-            if probe.within(&reference[a]) && probe.along(&reference[a]) >= start - h.surface_depth
-            {
-                let dv = volume[a].to_f64();
-                vu += dv * u[a].map(|c| c.to_f64()).dot(&probe.axis);
-                v += dv;
-            }
-        }
-        Ok(vu / v)
+        let body = self.solver.body();
+        Ok(probe.material_rise(
+            &mine,
+            &body.reference,
+            &body.volume,
+            &self.u(),
+            start - h.surface_depth,
+        ))
     }
 
     fn set(&self, key: &str) -> Result<&[u32], RunError> {
@@ -687,5 +682,88 @@ impl<const D: usize> AxisProbe<D> {
             .filter(|x| self.within(x))
             .map(|x| self.along(&x))
             .fold(f64::NEG_INFINITY, f64::max)
+    }
+    /// `surface_rise`'s value: Σ V u · axis / Σ V over the particles of `mine` whose
+    /// *reference* positions lie within the radius and at or above `floor` along the axis.
+    fn material_rise<T: Real>(
+        &self,
+        mine: &[usize],
+        reference: &[SVector<T, D>],
+        volume: &[T],
+        u: &[SVector<T, D>],
+        floor: f64,
+    ) -> f64 {
+        let (mut vu, mut v) = (0.0, 0.0);
+        for &a in mine {
+            if self.within(&reference[a]) && self.along(&reference[a]) >= floor {
+                let dv = volume[a].to_f64();
+                vu += dv * u[a].map(|c| c.to_f64()).dot(&self.axis);
+                v += dv;
+            }
+        }
+        vu / v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::AxisProbe;
+    use nalgebra::Vector3;
+
+    /// `surface_rise` selects by reference position and weights by volume: particles that
+    /// moved into the window do not count and one that moved out does, and the mean is
+    /// volume-weighted (a current-position selection or an unweighted mean gives another
+    /// value here, computed below).
+    #[test]
+    fn the_material_rise_selects_by_reference_position_and_weights_by_volume() {
+        let probe = AxisProbe::<3> {
+            origin: Vector3::zeros(),
+            axis: Vector3::z(),
+            r2: 0.1 * 0.1,
+        };
+        let v = Vector3::new;
+        // In the window at the start: 0 and 1 (different volumes), 2 (which then leaves it
+        // sideways). 3 starts outside the radius and moves in; 4 starts below the floor.
+        let reference = [
+            v(0.0, 0.0, 1.0),
+            v(0.05, 0.0, 0.95),
+            v(0.0, 0.08, 0.98),
+            v(0.3, 0.0, 1.0),
+            v(0.0, 0.0, 0.5),
+        ];
+        let volume = [1.0, 3.0, 2.0, 5.0, 7.0];
+        let u = [
+            v(0.0, 0.0, 0.10),
+            v(0.0, 0.0, 0.20),
+            v(0.0, 0.5, 0.40),
+            v(-0.3, 0.0, 0.80),
+            v(0.0, 0.0, 0.90),
+        ];
+        let mine = [0, 1, 2, 3, 4];
+        let rise = probe.material_rise(&mine, &reference, &volume, &u, 0.9);
+        let expected = (1.0 * 0.10 + 3.0 * 0.20 + 2.0 * 0.40) / (1.0 + 3.0 + 2.0);
+        assert!(
+            (rise - expected).abs() <= 1e-15,
+            "{rise} against {expected}"
+        );
+        // What the wrong rules would give, so that the test tells them apart.
+        let unweighted = (0.10 + 0.20 + 0.40) / 3.0;
+        let current: Vec<usize> = mine
+            .iter()
+            .copied()
+            .filter(|&a| {
+                let x = reference[a] + u[a];
+                probe.within(&x) && probe.along(&x) >= 0.9
+            })
+            .collect();
+        assert_eq!(
+            current,
+            [0, 1, 3, 4],
+            "the displaced particles change windows"
+        );
+        assert!((unweighted - expected).abs() > 0.01);
+        // Only particles of `mine` count.
+        let partial = probe.material_rise(&[1, 3], &reference, &volume, &u, 0.9);
+        assert!((partial - 0.20).abs() <= 1e-15, "{partial}");
     }
 }
