@@ -341,7 +341,7 @@ where
             &mine,
             &body.reference,
             &body.volume,
-            &self.u(),
+            self.u(),
             start - h.surface_depth,
         ))
     }
