@@ -524,6 +524,15 @@ struct Nb<T: Real, const D: usize> {
     pad: T,
 }
 
+impl<T: Real, const D: usize> Nb<T, D> {
+    /// The squared reach of the pair of this particle A and B: A's support, or the larger of
+    /// both (`VARH`).
+    #[inline(always)]
+    fn reach2<const VARH: bool>(&self, b: &Self) -> T {
+        if VARH { self.s2.max(b.s2) } else { self.s2 }
+    }
+}
+
 impl<T: Real, const D: usize> Default for Nb<T, D> {
     fn default() -> Self {
         Self {
@@ -1541,13 +1550,6 @@ impl<T: Real, const D: usize, K: Kernel<T, D>> RateContext<'_, T, D, K> {
         self.finish::<CORR, VOL>(a, sum_parts(parts), mu_max)
     }
 
-    /// The squared reach of the pair A, B: A's support, or the larger of both (`VARH`).
-    #[inline(always)]
-    fn reach2<const VARH: bool>(&self, a: usize, b: usize) -> T {
-        let (na, b) = (&self.nb[a], &self.nb[b]);
-        if VARH { na.s2.max(b.s2) } else { na.s2 }
-    }
-
     /// Part 0's kernel sum starts with A's own term m_A W(0, 1) when the floor is on.
     #[inline(always)]
     fn kernel_sum_init(&self, a: usize) -> T {
@@ -1571,7 +1573,7 @@ impl<T: Real, const D: usize, K: Kernel<T, D>> RateContext<'_, T, D, K> {
         let half = T::c(0.5);
         let x_ab = na.x - b.x;
         let r2 = norm2(&x_ab);
-        if r2 >= self.reach2::<VARH>(a, j) {
+        if r2 >= na.reach2::<VARH>(b) {
             return;
         }
         let r = r2.sqrt();
@@ -1751,7 +1753,7 @@ fn within_reach<T: Real, const D: usize, const VARH: bool>(
     let mut m = 0;
     for &j in row {
         let b = &nb[j as usize];
-        let reach2 = if VARH { na.s2.max(b.s2) } else { na.s2 };
+        let reach2 = na.reach2::<VARH>(b);
         out[m] = j;
         m += usize::from(!(norm2(&(na.x - b.x)) >= reach2));
     }

@@ -143,7 +143,7 @@ fn within_reach_avx2<const VARH: bool>(
     }
     for &j in &row[grouped..] {
         let b = &nb[j as usize];
-        let reach2 = if VARH { na.s2.max(b.s2) } else { na.s2 };
+        let reach2 = na.reach2::<VARH>(b);
         within[m] = j;
         m += usize::from(!(super::norm2(&(na.x - b.x)) >= reach2));
     }
