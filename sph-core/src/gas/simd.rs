@@ -3,8 +3,8 @@
 //!
 //! Both loops run over the entries of a row within reach (compacted once per evaluation by
 //! `within_reach_avx2`), four of them at a time, one per lane: the neighbours' records gathered
-//! and transposed into component registers, the kernel in four lanes, and each sum's four parts (see `moment`)
-//! the lanes of one register. A last, short group's missing lanes, and the skipped lanes of the
+//! and transposed into component registers, the kernel in four lanes, and each sum's four
+//! parts (see `moment`) the lanes of one register. A last, short group's missing lanes, and the skipped lanes of the
 //! viscosity's approach test (`!(v·x < 0)`, as the portable build's skip), are masked: the term
 //! masked to +0 after the product and subtracted (x − (+0) = x for every x, −0 included), or,
 //! for a sum the portable build adds to, its negation masked and subtracted, which is bitwise
