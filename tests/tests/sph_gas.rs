@@ -386,6 +386,107 @@ fn results_do_not_depend_on_threads_or_skin() {
     assert_eq!(rebuilds_c, 61);
 }
 
+/// The solver numbers the particles in cell order for its pair loops (`GasConfig::reorder`);
+/// the caller's numbering is kept in everything it shows. The same ball given in its lattice
+/// order and shuffled, each with and without renumbering, has the same neighbours at the start
+/// (exactly: the same geometry) and the same state after 60 steps of expansion up to
+/// round-off: only the order of each particle's sums differs, by about 1e-16 per sum, and 60
+/// steps of a smooth expansion grow that to far below 1e-10 of each field's scale, while a
+/// numbering slip (a neighbour or a rate given to the wrong particle) is of order one.
+#[test]
+fn the_callers_numbering_only_changes_round_off() {
+    let ball = small_ball::<f64>();
+    let n = ball.len();
+    // shuffled[k] = ball[src[k]].
+    let mut src: Vec<usize> = (0..n).collect();
+    let mut rng = SplitMix(7);
+    for i in (1..n).rev() {
+        src.swap(i, (rng.next_u64() % (i as u64 + 1)) as usize);
+    }
+    let mut shuffled = ball.clone();
+    for (k, &i) in src.iter().enumerate() {
+        shuffled.x[k] = ball.x[i];
+        shuffled.v[k] = ball.v[i];
+        shuffled.m[k] = ball.m[i];
+        shuffled.rho[k] = ball.rho[i];
+        shuffled.e[k] = ball.e[i];
+        shuffled.h[k] = ball.h[i];
+    }
+    let solver = |g: &GasParticles<f64, 3>, reorder: f64| {
+        let cfg = GasConfig {
+            reorder,
+            ..Default::default()
+        };
+        GasSolver::new(
+            CubicSpline,
+            Jwl::new(JwlParams::TNT).unwrap(),
+            g.clone(),
+            cfg,
+        )
+        .unwrap()
+    };
+    let mut runs = [
+        (solver(&ball, 0.0), false),
+        (solver(&ball, 1.0), false),
+        (solver(&shuffled, 0.0), true),
+        (solver(&shuffled, 1.0), true),
+    ];
+    // Particle i of the ball is particle inv[i] of the shuffled set.
+    let mut inv = vec![0; n];
+    for (k, &i) in src.iter().enumerate() {
+        inv[i] = k;
+    }
+    let index = |shuffled: bool, i: usize| if shuffled { inv[i] } else { i };
+    let neighbours = |s: &GasSolver<f64, 3, CubicSpline, Jwl<f64>>, shuffled: bool, i: usize| {
+        let mut row: Vec<usize> = s
+            .neighbors_of(index(shuffled, i))
+            .iter()
+            .map(|&j| {
+                if shuffled {
+                    src[j as usize]
+                } else {
+                    j as usize
+                }
+            })
+            .collect();
+        row.sort_unstable();
+        row
+    };
+    for i in 0..n {
+        let reference = neighbours(&runs[0].0, false, i);
+        for (s, shuffled) in &runs[1..] {
+            assert_eq!(neighbours(s, *shuffled, i), reference, "particle {i}");
+        }
+    }
+    for (s, _) in &mut runs {
+        for _ in 0..60 {
+            s.step().unwrap();
+        }
+    }
+    let reference = runs[0].0.particles().clone();
+    let scale = |f: &dyn Fn(usize) -> f64| (0..n).map(f).fold(0.0, f64::max);
+    let (x_s, v_s) = (
+        scale(&|i| reference.x[i].norm()),
+        scale(&|i| reference.v[i].norm()),
+    );
+    let (rho_s, e_s) = (scale(&|i| reference.rho[i]), scale(&|i| reference.e[i]));
+    assert!(v_s > 100.0, "the ball expands: {v_s} m/s");
+    let mut worst = 0.0_f64;
+    for (s, shuffled) in &runs[1..] {
+        let p = s.particles();
+        for i in 0..n {
+            let k = index(*shuffled, i);
+            worst = worst
+                .max((p.x[k] - reference.x[i]).norm() / x_s)
+                .max((p.v[k] - reference.v[i]).norm() / v_s)
+                .max((p.rho[k] - reference.rho[i]).abs() / rho_s)
+                .max((p.e[k] - reference.e[i]).abs() / e_s);
+        }
+    }
+    assert!(worst < 1e-10, "largest relative difference {worst:e}");
+    eprintln!("largest relative difference of the four numberings: {worst:e}");
+}
+
 /// Ill-conditioned correction matrices fall back to the standard gradient, with finite rates:
 /// a line of particles in 2D (M of rank one) and a particle far from the others in 1D (M
 /// ≈ 0, perfectly conditioned as a 1 × 1 matrix but too small).
