@@ -1881,7 +1881,9 @@ fn moment_term<T: Real, const D: usize, K: Kernel<T, D>>(
     let r = r2.sqrt();
     let f = kernel.dw_dr_over_r_fast(r, T::one() / r, na.inv_h) * b.vol;
     let y = x_ab * f;
-    Some(SMatrix::from_fn(|i, k| y[i] * x_ab[k]))
+    // Symmetric by construction: entry (i, k) and (k, i) are both y_min(i,k) x_max(i,k), the
+    // upper triangle's product (the AVX2 build forms only those).
+    Some(SMatrix::from_fn(|i, k| y[i.min(k)] * x_ab[i.max(k)]))
 }
 
 /// ((p₀ + p₁) + p₂) + p₃: the parts of a sum by position, added.

@@ -162,7 +162,7 @@ fn moment_avx2(nb: &[Nb<f64, 3>], within: &[u32], a: usize) -> Matrix3<f64> {
     let xa = [0, 1, 2].map(|i| _mm256_set1_pd(na.x[i]));
     let (s2a, inv_h) = (_mm256_set1_pd(na.s2), _mm256_set1_pd(na.inv_h));
     let one = _mm256_set1_pd(1.0);
-    // Entry (i, k) of the four parts in lane order.
+    // Entry (i, k), i ≤ k, of the four parts in lane order (M is symmetric, see `moment_term`).
     let mut acc = [[_mm256_setzero_pd(); 3]; 3];
     for g in within.chunks(4) {
         let (j, valid) = group(g, a);
@@ -179,13 +179,13 @@ fn moment_avx2(nb: &[Nb<f64, 3>], within: &[u32], a: usize) -> Matrix3<f64> {
         let f = _mm256_mul_pd(w, gather(nb, &j, |b| b.vol));
         let y = [0, 1, 2].map(|i| _mm256_mul_pd(d[i], f));
         for i in 0..3 {
-            for k in 0..3 {
+            for k in i..3 {
                 let term = _mm256_and_pd(_mm256_mul_pd(y[i], d[k]), inside);
                 acc[i][k] = _mm256_sub_pd(acc[i][k], term);
             }
         }
     }
-    Matrix3::from_fn(|i, k| lane_sum(acc[i][k]))
+    Matrix3::from_fn(|i, k| lane_sum(acc[i.min(k)][i.max(k)]))
 }
 
 /// `RateContext::rates` by the AVX2 build, when it applies (else `None`).
