@@ -4,8 +4,7 @@
 //! A periodic cube of ideal gas (ρ = 1, e = 2.5) with a velocity field of amplitude 0.1 c, so
 //! that particles move and lists go stale. Variants: f64 with corrected gradients (the
 //! default), the Verlet skin off (a rebuild every step), the density floor off, standard
-//! gradients, f32, and the particles given in a random order, renumbered by the solver (the
-//! default) or not (`reorder = 0`: what the cell-order numbering saves).
+//! gradients, and f32.
 //! Throughput is in particle-steps; the pair interactions per step are printed at set-up.
 //!
 //! `cargo bench -p sph-core --bench gas_step`; figures in docs/benchmarks.md.
@@ -19,19 +18,9 @@ use std::time::Duration;
 
 const SIDE: usize = 30;
 
-fn gas<T: Real>(shuffled: bool) -> GasParticles<T, 3> {
+fn gas<T: Real>() -> GasParticles<T, 3> {
     let dx = 1.0 / SIDE as f64;
-    let mut x = lattice::cell_centred::<T, 3>([SIDE; 3], dx, [0.0; 3]);
-    if shuffled {
-        // Fisher–Yates with a fixed linear congruential sequence.
-        let mut z = 12_345_u64;
-        for i in (1..x.len()).rev() {
-            z = z
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            x.swap(i, (z >> 33) as usize % (i + 1));
-        }
-    }
+    let x = lattice::cell_centred::<T, 3>([SIDE; 3], dx, [0.0; 3]);
     let mut g = GasParticles::uniform(x, dx, 1.0, 2.5, 1.2);
     let c = (1.4f64 * 0.4 * 2.5).sqrt();
     let tau = 2.0 * std::f64::consts::PI;
@@ -59,12 +48,11 @@ fn bench_variant<T: Real>(
     c: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
     name: &str,
     cfg: GasConfig,
-    shuffled: bool,
 ) {
     let mut s = GasSolver::new(
         CubicSpline,
         IdealGas::<T>::new(1.4).unwrap(),
-        gas::<T>(shuffled),
+        gas::<T>(),
         cfg,
     )
     .unwrap();
@@ -83,7 +71,7 @@ fn bench_variant<T: Real>(
     {
         let st = s.particles();
         for i in 0..n {
-            for &j in &s.neighbors_of(i) {
+            for &j in s.neighbors_of(i) {
                 let j = j as usize;
                 if j < n {
                     let r = (st.x[i] - st.x[j]).norm();
@@ -114,13 +102,11 @@ fn gas_step(c: &mut Criterion) {
         &mut g,
         "f64-corrected",
         config(GradientForm::Corrected, 0.15),
-        false,
     );
     bench_variant::<f64>(
         &mut g,
         "f64-corrected-no-skin",
         config(GradientForm::Corrected, 0.0),
-        false,
     );
     // The continuity density floor (on by default) costs a kernel value per pair; here, in a
     // gas near its lattice density, it never binds, so this is its price alone.
@@ -131,34 +117,12 @@ fn gas_step(c: &mut Criterion) {
             density_floor: 0.0,
             ..config(GradientForm::Corrected, 0.15)
         },
-        false,
     );
-    bench_variant::<f64>(
-        &mut g,
-        "f64-standard",
-        config(GradientForm::Standard, 0.15),
-        false,
-    );
+    bench_variant::<f64>(&mut g, "f64-standard", config(GradientForm::Standard, 0.15));
     bench_variant::<f32>(
         &mut g,
         "f32-corrected",
         config(GradientForm::Corrected, 0.15),
-        false,
-    );
-    bench_variant::<f64>(
-        &mut g,
-        "f64-corrected-shuffled",
-        config(GradientForm::Corrected, 0.15),
-        true,
-    );
-    bench_variant::<f64>(
-        &mut g,
-        "f64-corrected-shuffled-no-reorder",
-        GasConfig {
-            reorder: 0.0,
-            ..config(GradientForm::Corrected, 0.15)
-        },
-        true,
     );
     g.finish();
 }

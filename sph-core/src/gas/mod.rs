@@ -51,16 +51,6 @@
 //! its smoothing length grown, by more than the skin allows (Verlet list). Pairs outside both
 //! supports contribute exact zeros, so the results do not depend on the skin.
 //!
-//! The pair loops number the particles in the cell list's order (cells row by row), not in
-//! the caller's: a particle's neighbours then sit close together in memory, and stay close
-//! however the gas mixes, because the numbering is renewed when some particle has moved more
-//! than `GasConfig::reorder` smoothing lengths since the last renewal (measured in
-//! `benches/gas_step.rs`: the same gas shuffled runs a step about 1.3× slower). Everything
-//! the solver shows (particles, rates, M⁻¹, neighbours) is in the caller's numbering. The
-//! numbering fixes the order of each particle's sums, so it changes results at round-off; it
-//! depends only on the positions at each renewal (not on the skin or the threads) and is
-//! saved in checkpoints.
-//!
 //! Everything is parallel over particles with rayon, gather-style (each particle sums its own
 //! row in a fixed order: by entry position, see `moment`): results are bitwise identical for
 //! any number of threads. For f64 in 3D with the cubic spline on x86-64 with AVX2 (detected at
@@ -259,11 +249,6 @@ pub struct GasConfig {
     pub time_step: TimeStepControl,
     /// Verlet skin as a fraction of the support radius (0: rebuild every step).
     pub skin: f64,
-    /// The pair loops' numbering of the particles (cell order, see the module doc) is renewed
-    /// when some particle has moved more than this many of its smoothing lengths since the
-    /// last renewal; 0 keeps the caller's numbering. A renewal costs about one neighbour
-    /// rebuild (it comes with one).
-    pub reorder: f64,
     /// One boundary per axis (missing axes are free).
     pub boundaries: Vec<Boundary>,
 }
@@ -282,7 +267,6 @@ impl Default for GasConfig {
             viscosity: Some(Viscosity::default()),
             time_step: TimeStepControl::default(),
             skin: 0.15,
-            reorder: 1.0,
             boundaries: Vec::new(),
         }
     }
@@ -388,12 +372,6 @@ impl GasConfig {
             self.skin,
             self.skin >= 0.0,
             "a fraction of the support >= 0",
-        )?;
-        param(
-            "reorder",
-            self.reorder,
-            self.reorder >= 0.0,
-            "a number of smoothing lengths >= 0 (0: keep the input numbering)",
         )?;
         if self.boundaries.len() > D {
             return Err(SphError::InvalidConfig {
@@ -638,20 +616,10 @@ pub struct GasSolver<T: Real, const D: usize, K, E> {
     v_half: Vec<SVector<T, D>>,
     rho_half: Vec<T>,
     e_half: Vec<T>,
-    /// The pair loops' numbering (see the module doc): the particle in each slot, and the
-    /// slot of each particle. `nb`, `q`, the pairs and the `_s` buffers are by slot (ghosts
-    /// after the real slots, in their own order); everything else is by particle.
-    order: Vec<u32>,
-    slot: Vec<u32>,
-    /// Positions at the last renewal of the numbering.
-    x_ordered: Vec<SVector<T, D>>,
     nb: Vec<Nb<T, D>>,
     m_inv: Vec<SMatrix<T, D, D>>,
-    m_inv_s: Vec<SMatrix<T, D, D>>,
     q: Vec<SMatrix<T, D, D>>,
     fallback: Vec<bool>,
-    fallback_s: Vec<bool>,
-    rates_s: Vec<Rate<T, D>>,
     /// Terms of M from particles outside the gas (a coupled solver's), per particle; empty
     /// when there are none.
     extra_m: Vec<SMatrix<T, D, D>>,
@@ -756,16 +724,10 @@ where
             v_half: particles.v.clone(),
             rho_half: particles.rho.clone(),
             e_half: particles.e.clone(),
-            order: (0..n as u32).collect(),
-            slot: (0..n as u32).collect(),
-            x_ordered: Vec::new(),
             nb: Vec::new(),
             m_inv: vec![SMatrix::identity(); n],
-            m_inv_s: vec![SMatrix::identity(); n],
             q: Vec::new(),
             fallback: vec![false; n],
-            fallback_s: vec![false; n],
-            rates_s: vec![Rate::default(); n],
             extra_m: Vec::new(),
             search: CellList::new(),
             list: NeighborList::new(),
@@ -855,22 +817,8 @@ where
 
     /// The current neighbours of real particle `i` (indices ≥ the number of particles are
     /// ghosts), ascending: every particle within κ h (1 + skin) of `i` by `i`'s or its own h.
-    pub fn neighbors_of(&self, i: usize) -> Vec<u32> {
-        let n = self.order.len();
-        let mut row: Vec<u32> = self
-            .pairs
-            .neighbors(self.slot[i] as usize)
-            .iter()
-            .map(|&j| {
-                if (j as usize) < n {
-                    self.order[j as usize]
-                } else {
-                    j
-                }
-            })
-            .collect();
-        row.sort_unstable();
-        row
+    pub fn neighbors_of(&self, i: usize) -> &[u32] {
+        self.pairs.neighbors(i)
     }
 
     /// Energies, momentum and extremes of the current state.
@@ -1147,40 +1095,22 @@ where
         r.de += de;
     }
 
-    /// Whether the neighbour list must be rebuilt before the next evaluation, and whether the
-    /// numbering must be renewed with it (decided from the positions alone, so that it does
-    /// not depend on the skin).
-    fn list_is_stale(&self) -> (bool, bool) {
-        let s = &self.state;
-        let reorder = self.cfg.reorder > 0.0;
-        if reorder && self.x_ordered.len() != s.len() {
-            return (true, true);
-        }
-        let built = !self.needs_rebuild && self.x_built.len() == s.len();
-        if !built && !reorder {
-            return (true, false);
+    /// Whether the neighbour list must be rebuilt before the next evaluation.
+    fn list_is_stale(&self) -> bool {
+        if self.needs_rebuild || self.x_built.len() != self.state.len() {
+            return true;
         }
         let kappa = self.kernel.support_factor();
         let half_skin = T::c(0.5 * self.cfg.skin) * kappa;
-        let far = T::c(self.cfg.reorder);
-        let flags = (0..s.len())
-            .into_par_iter()
-            .with_min_len(MIN_LEN)
-            .map(|i| {
-                let stale = !built || {
-                    let d = (s.x[i] - self.x_built[i]).norm();
-                    let grow = (s.h[i] - self.h_built[i]).max(T::zero()) * kappa;
-                    d + grow > half_skin * self.h_built[i]
-                };
-                let moved = reorder && (s.x[i] - self.x_ordered[i]).norm() > far * s.h[i];
-                u8::from(stale) | (u8::from(moved) << 1)
-            })
-            .reduce(|| 0, |a, b| a | b);
-        (flags != 0, flags & 2 != 0)
+        let s = &self.state;
+        (0..s.len()).into_par_iter().with_min_len(MIN_LEN).any(|i| {
+            let d = (s.x[i] - self.x_built[i]).norm();
+            let grow = (s.h[i] - self.h_built[i]).max(T::zero()) * kappa;
+            d + grow > half_skin * self.h_built[i]
+        })
     }
 
-    /// Rebuilds the neighbour list, renewing the numbering first with `reorder`.
-    fn rebuild(&mut self, reorder: bool) -> Result<(), SphError> {
+    fn rebuild(&mut self) -> Result<(), SphError> {
         let n = self.state.len();
         boundary::enforce(
             &mut self.state.x,
@@ -1193,27 +1123,12 @@ where
         let grow = T::one() + T::c(self.cfg.skin);
         let h = &self.state.h;
         let uniform = h.iter().all(|&hi| hi == h[0]);
-        let support = h.iter().fold(T::zero(), |a, &b| a.max(b)) * kappa;
-        let band = support * grow;
+        let band = h.iter().fold(T::zero(), |a, &b| a.max(b)) * kappa * grow;
         self.ghosts
             .build(&self.state.x, &self.boundaries, band.to_f64())?;
         let g = self.ghosts.len();
-        if reorder {
-            // The cell order of the real particles for the largest support, without the skin:
-            // the numbering depends on the positions and smoothing lengths alone, so the
-            // results do not depend on the skin.
-            let cells = self.search.cell_order(&self.state.x, support)?;
-            self.order.clear();
-            self.order.extend_from_slice(cells.source());
-            for (k, &i) in self.order.iter().enumerate() {
-                self.slot[i as usize] = k as u32;
-            }
-            self.x_ordered.clear();
-            self.x_ordered.extend_from_slice(&self.state.x);
-        }
         self.ext_x.clear();
-        self.ext_x
-            .extend(self.order.iter().map(|&i| self.state.x[i as usize]));
+        self.ext_x.extend_from_slice(&self.state.x);
         for k in 0..g {
             let p = self.ghosts.position(k, &self.state.x);
             self.ext_x.push(p);
@@ -1229,10 +1144,9 @@ where
             (Radius::Uniform(band), false)
         } else {
             self.radii.clear();
-            self.radii
-                .extend(self.order.iter().map(|&i| h[i as usize] * kappa * grow));
+            self.radii.extend(h.iter().map(|&hi| hi * kappa * grow));
             for k in 0..g {
-                let r = h[self.ghosts.src[k] as usize] * kappa * grow;
+                let r = self.radii[self.ghosts.src[k] as usize];
                 self.radii.push(r);
             }
             let h_min = h.iter().fold(T::MAX, |a, &b| a.min(b));
@@ -1270,13 +1184,13 @@ where
         let n = self.state.len();
         let (real, ghost) = self.nb.split_at_mut(n);
         let gh = &self.ghosts;
-        let (x, slot) = (&self.state.x, &self.slot);
+        let x = &self.state.x;
         ghost
             .par_iter_mut()
             .enumerate()
             .with_min_len(MIN_LEN)
             .for_each(|(k, g)| {
-                let src = &real[slot[gh.src[k] as usize] as usize];
+                let src = &real[gh.src[k] as usize];
                 *g = Nb {
                     x: gh.position(k, x),
                     v: gh.vector(k, &src.v),
@@ -1304,20 +1218,18 @@ where
                 .for_each(|(h, &m, &rho, &cap)| *h = (eta * (m / rho).powf(inv_d)).min(cap));
         }
         // 2. Neighbours.
-        if let (true, reorder) = self.list_is_stale() {
-            self.rebuild(reorder)?;
+        if self.list_is_stale() {
+            self.rebuild()?;
         }
-        // 3. Geometry of the packed neighbour data, by slot.
+        // 3. Geometry of the packed neighbour data.
         {
             let st = &self.state;
             let kernel = &self.kernel;
-            let order = &self.order;
             self.nb[..n]
                 .par_iter_mut()
-                .zip(order.par_iter())
+                .enumerate()
                 .with_min_len(MIN_LEN)
-                .for_each(|(b, &i)| {
-                    let i = i as usize;
+                .for_each(|(i, b)| {
                     b.x = st.x[i];
                     b.v = st.v[i];
                     b.m = st.m[i];
@@ -1331,14 +1243,12 @@ where
         if self.cfg.density == DensityForm::Summation {
             self.fill_ghosts();
             let (nb, list, kernel) = (&self.nb, &self.pairs, &self.kernel);
-            let slot = &self.slot;
             self.state
                 .rho
                 .par_iter_mut()
-                .zip(slot.par_iter())
+                .enumerate()
                 .with_min_len(MIN_LEN)
-                .for_each(|(rho, &a)| {
-                    let a = a as usize;
+                .for_each(|(a, rho)| {
                     let na = &nb[a];
                     let mut s = na.m * kernel.w(T::zero(), na.h);
                     for &j in list.neighbors(a) {
@@ -1411,10 +1321,9 @@ where
             let (p, c) = (&self.p, &self.c);
             self.nb[..n]
                 .par_iter_mut()
-                .zip(self.order.par_iter())
+                .enumerate()
                 .with_min_len(MIN_LEN)
-                .for_each(|(b, &i)| {
-                    let i = i as usize;
+                .for_each(|(i, b)| {
                     let rho = st.rho[i];
                     b.rho = rho;
                     b.vol = b.m / rho;
@@ -1479,19 +1388,19 @@ where
         } else {
             T::MAX
         };
-        let (extra, order) = (&self.extra_m, &self.order);
+        let extra = &self.extra_m;
         let (real_q, ghost_q) = self.q.split_at_mut(n);
         (
-            self.m_inv_s.par_iter_mut(),
+            self.m_inv.par_iter_mut(),
             real_q.par_iter_mut(),
-            self.fallback_s.par_iter_mut(),
+            self.fallback.par_iter_mut(),
         )
             .into_par_iter()
             .enumerate()
             .with_min_len(MIN_LEN)
             .for_each(|(a, (minv, q, fb))| {
                 let mut m = moment_dispatch(kernel, nb, list.within(a), a);
-                if let Some(e) = extra.get(order[a] as usize) {
+                if let Some(e) = extra.get(a) {
                     m += e;
                 }
                 let inv = match Dim::<D>::inverse(&m) {
@@ -1503,21 +1412,12 @@ where
                 // The neighbour-side factor of the rate pass, weight included.
                 *q = *minv * nb[a].wpr;
             });
-        let (gh, slot) = (&self.ghosts, &self.slot);
+        let gh = &self.ghosts;
         ghost_q
             .par_iter_mut()
             .enumerate()
             .with_min_len(MIN_LEN)
-            .for_each(|(k, q)| *q = gh.tensor(k, &real_q[slot[gh.src[k] as usize] as usize]));
-        let (m_inv_s, fallback_s) = (&self.m_inv_s, &self.fallback_s);
-        (self.m_inv.par_iter_mut(), self.fallback.par_iter_mut())
-            .into_par_iter()
-            .zip(slot.par_iter())
-            .with_min_len(MIN_LEN)
-            .for_each(|((m, f), &a)| {
-                *m = m_inv_s[a as usize];
-                *f = fallback_s[a as usize];
-            });
+            .for_each(|(k, q)| *q = gh.tensor(k, &real_q[gh.src[k] as usize]));
     }
 
     fn rates_pass<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
@@ -1538,26 +1438,20 @@ where
             kernel: &self.kernel,
             nb: &self.nb,
             q: &self.q,
-            m_inv: &self.m_inv_s,
+            m_inv: &self.m_inv,
             alpha,
             beta,
             eps2: eps * eps,
             floor,
         };
         let list = &self.pairs;
-        self.rates_s
+        self.rates
             .par_iter_mut()
             .enumerate()
             .with_min_len(MIN_LEN)
             .for_each(|(a, out)| {
                 *out = ctx.rates_dispatch::<CORR, VARH, VISC, VOL>(list.within(a), a);
             });
-        let rates_s = &self.rates_s;
-        self.rates
-            .par_iter_mut()
-            .zip(self.slot.par_iter())
-            .with_min_len(MIN_LEN)
-            .for_each(|(r, &a)| *r = rates_s[a as usize]);
     }
 }
 
@@ -1916,63 +1810,5 @@ fn advance<T: Real>(q: T, rate: T, dt: T) -> T {
     } else {
         let x = -dq / q;
         q * half * (T::one() - x - x).exp()
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::{CubicSpline, IdealGas};
-    use neighbors::lattice;
-
-    /// A 10³ lattice given in a random order: the pair loops' slots follow the cells (the
-    /// particles of consecutive slots are about a spacing apart, where the input's are about a
-    /// third of the box apart; measured 1.6 and 6.6 spacings, the former from the jumps at the
-    /// ends of the rows of cells), and with `reorder = 0` they keep the input order.
-    #[test]
-    fn the_pair_loops_number_the_particles_in_cell_order() {
-        let dx = 0.1;
-        let mut x = lattice::cell_centred::<f64, 3>([10; 3], dx, [0.0; 3]);
-        let mut z = 99_u64;
-        for i in (1..x.len()).rev() {
-            z = z
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            x.swap(i, (z >> 33) as usize % (i + 1));
-        }
-        let gas = GasParticles::uniform(x.clone(), dx, 1.0, 2.5, 1.2);
-        let mean_step = |order: &[u32]| {
-            order
-                .windows(2)
-                .map(|w| (x[w[1] as usize] - x[w[0] as usize]).norm())
-                .sum::<f64>()
-                / (order.len() - 1) as f64
-        };
-        let solver = |reorder| {
-            let cfg = GasConfig {
-                reorder,
-                ..Default::default()
-            };
-            GasSolver::new(CubicSpline, IdealGas::new(1.4).unwrap(), gas.clone(), cfg).unwrap()
-        };
-        let kept = solver(0.0);
-        assert!(kept.order.iter().enumerate().all(|(k, &i)| i as usize == k));
-        assert!(
-            mean_step(&kept.order) > 5.0 * dx,
-            "{}",
-            mean_step(&kept.order)
-        );
-        let s = solver(1.0);
-        assert!(mean_step(&s.order) < 2.5 * dx, "{}", mean_step(&s.order));
-        assert!(
-            s.order
-                .iter()
-                .enumerate()
-                .all(|(k, &i)| s.slot[i as usize] as usize == k)
-        );
-        // Slot a's packed record is particle order[a]'s.
-        for (a, &i) in s.order.iter().enumerate() {
-            assert_eq!(s.nb[a].x, s.state.x[i as usize]);
-        }
     }
 }

@@ -7,7 +7,6 @@
 
 use super::{GasSolver, Rate};
 use crate::{EquationOfState, Kernel, SphError};
-use nalgebra::SVector;
 use neighbors::snapshot::{Snapshot, SnapshotError, expect_len, expect_tag, tag};
 use neighbors::{Dim, DimOps, Real};
 
@@ -47,7 +46,7 @@ where
 {
     fn section(&self) -> String {
         // v2: the rates carry the density floor.
-        format!("sph-gas v3 {} {D}D", T::NAME)
+        format!("sph-gas v2 {} {D}D", T::NAME)
     }
 
     /// Appends the evolving state to `out` (see the module documentation).
@@ -74,8 +73,6 @@ where
         self.fallback.save(out);
         self.x_built.save(out);
         self.h_built.save(out);
-        self.order.save(out);
-        self.x_ordered.save(out);
         self.burn.as_ref().map(|b| b.fraction.clone()).save(out);
     }
 
@@ -105,20 +102,6 @@ where
         let fallback = same(input, "fallback flags", n).map_err(err)?;
         let x_built = same(input, "build positions", n).map_err(err)?;
         let h_built = same(input, "build smoothing lengths", n).map_err(err)?;
-        let order: Vec<u32> = same(input, "slot order", n).map_err(err)?;
-        let x_ordered = Vec::<SVector<T, D>>::load(input).map_err(err)?;
-        let Some(slots) = neighbors::Permutation::from_source(order.clone()) else {
-            return Err(err(SnapshotError::Mismatch {
-                expected: format!("a permutation of {n} particles as the slot order"),
-                found: "repeated or out-of-range particles".into(),
-            }));
-        };
-        if !(x_ordered.is_empty() || x_ordered.len() == n) {
-            return Err(err(SnapshotError::Mismatch {
-                expected: format!("0 or {n} positions of the last renumbering"),
-                found: x_ordered.len().to_string(),
-            }));
-        }
         let fraction = Option::<Vec<T>>::load(input).map_err(err)?;
         if fraction.is_some() != self.burn.is_some() {
             return Err(err(SnapshotError::Mismatch {
@@ -136,10 +119,8 @@ where
         // Rebuild the list from the build positions, then put the current state back.
         self.state.x = x_built;
         self.state.h = h_built;
-        self.slot = slots.inverse().source().to_vec();
-        (self.order, self.x_ordered) = (order, x_ordered);
         self.needs_rebuild = true;
-        self.rebuild(false)?;
+        self.rebuild()?;
         self.state.x = x;
         self.state.h = h;
         (self.state.v, self.state.m, self.state.rho, self.state.e) = (v, m, rho, e);
