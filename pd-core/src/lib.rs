@@ -43,6 +43,6 @@ pub use shape::{force_density, shape_tensors};
 pub use solver::{
     Adr, AdrProgress, AdrReport, Contact, Damage, Energies, Krylov, Options, PdSolver, QuasiStatic,
     QuasiStaticReport, Stabilization, StabilizationForm, StableStep, TimeStepCheck, TrialBuffers,
-    Viscosity,
+    Viscosity, combined_critical_step,
 };
 pub use stiffness::stiffness_bound;

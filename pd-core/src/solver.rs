@@ -1605,6 +1605,21 @@ mod snapshot;
 pub use adr::{Adr, AdrProgress, AdrReport};
 pub use contact::Contact;
 
+/// The critical step of two stiffnesses acting together, from the critical steps 2/√λ₁ and
+/// 2/√λ₂ of each alone: 2/√(λ₁ + λ₂), which bounds the pair's from below (Weyl's inequality
+/// λ_max(K₁ + K₂) ≤ λ_max(K₁) + λ_max(K₂), both mass-scaled). An infinite step (no stiffness)
+/// leaves the other as it is. Used for a body's own step and its contact springs'
+/// ([`PdSolver::contact_critical_step`]).
+pub fn combined_critical_step(dt1: f64, dt2: f64) -> f64 {
+    if dt1 == f64::INFINITY {
+        dt2
+    } else if dt2 == f64::INFINITY {
+        dt1
+    } else {
+        1.0 / (1.0 / (dt1 * dt1) + 1.0 / (dt2 * dt2)).sqrt()
+    }
+}
+
 /// The outcome of [`PdSolver::check_time_step`]: the stable step the request was held
 /// against and how it was found.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -571,7 +571,15 @@ where
             if let Some(floor) = floor
                 && gas < floor
             {
-                return Ok(vec![("peridynamics (bound)", floor), ("sph", gas)]);
+                let with = super::pd::with_contact(self.solver.pd(), scene, floor)?;
+                let mut votes = vec![
+                    ("peridynamics (bound)", floor),
+                    ("peridynamics (bound) + contact", with),
+                    ("sph", gas),
+                ];
+                let dt = with.min(gas);
+                votes.extend(super::pd::contact_travel(self.solver.pd(), scene, dt));
+                return Ok(votes);
             }
             // Made now, at the current state (at t = 0 for a run whose gas starts above the
             // bound). Past t = 0 the solid may be plastic, damaged and in contact, where the
@@ -595,7 +603,16 @@ where
             });
         }
         let vote = self.vote.expect("found above");
-        Ok(vec![("peridynamics", vote), ("sph", gas)])
+        let scene = self.pd_meta.scene();
+        let with = super::pd::with_contact(self.solver.pd(), scene, vote)?;
+        let mut votes = vec![
+            ("peridynamics", vote),
+            ("peridynamics + contact", with),
+            ("sph", gas),
+        ];
+        let dt = with.min(gas);
+        votes.extend(super::pd::contact_travel(self.solver.pd(), scene, dt));
+        Ok(votes)
     }
     fn step(&mut self, dt: f64) -> Result<(), RunError> {
         let t_mid = self.solver.time() + 0.5 * dt;

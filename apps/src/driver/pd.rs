@@ -137,6 +137,70 @@ where
     })
 }
 
+/// The solid's vote `solid` (its own stiffness, found once) with its contact springs added:
+/// combined with the springs' critical step at the last force evaluation
+/// ([`pd_core::combined_critical_step`]), the springs' step scaled by the CFL number as the
+/// solid's own is (the combination is linear in that scale). Unchanged when no pair is in
+/// contact. A scene's fixed Δt stands, checked against 0.9 × the springs' critical step: an
+/// error under `unstable_dt = "error"` naming `time.dt`; under `"warn"` it stands unchecked.
+pub(super) fn with_contact<T: Real, const D: usize, M: ConstitutiveModel<T, D>>(
+    solver: &PdSolver<T, D, M>,
+    scene: &sm::SceneFile,
+    solid: f64,
+) -> Result<f64, RunError>
+where
+    Dim<D>: DimOps<D>,
+{
+    let springs = solver.contact_critical_step();
+    if springs == f64::INFINITY {
+        return Ok(solid);
+    }
+    match (scene.time.dt, scene.time.cfl) {
+        (Some(dt), _) => {
+            let policy = match &scene.solver {
+                sm::Solver::Explicit(e) => e.unstable_dt,
+                _ => sm::UnstableDt::Error,
+            };
+            let stable = 0.9 * springs;
+            if dt > stable && policy == sm::UnstableDt::Error {
+                return Err(pd_core::PdError::UnstableTimeStep {
+                    dt,
+                    stable,
+                    how: "0.9 × 2/√λ_c, λ_c the contact springs' Gershgorin bound",
+                }
+                .into());
+            }
+            Ok(solid)
+        }
+        (None, cfl) => Ok(pd_core::combined_critical_step(
+            solid,
+            cfl.unwrap_or(0.9) * springs,
+        )),
+    }
+}
+
+/// The contact's travel vote for a step `dt` chosen from every other vote: where `dt` is
+/// above the stiffest single contact pair's critical step (CFL-scaled), a pair that comes
+/// into contact uncounted could be unstable, so the step is held to the travel in which no
+/// particle moves more than r_c/4 (`None` otherwise, without contact and for a fixed Δt). See
+/// [`PdSolver::contact_critical_step`].
+pub(super) fn contact_travel<T: Real, const D: usize, M: ConstitutiveModel<T, D>>(
+    solver: &PdSolver<T, D, M>,
+    scene: &sm::SceneFile,
+    dt: f64,
+) -> Option<(&'static str, f64)>
+where
+    Dim<D>: DimOps<D>,
+{
+    let cfl = match (scene.time.dt, scene.time.cfl) {
+        (Some(_), _) => return None,
+        (None, cfl) => cfl.unwrap_or(0.9),
+    };
+    solver.contact()?;
+    (dt > cfl * solver.contact_pair_critical_step())
+        .then(|| ("contact travel", solver.contact_travel_step()))
+}
+
 /// A failed explicit step of the solid at `time` as the driver reports it: a particle turned
 /// inside out (det F ≤ 0) is how an instability often shows first in a solid, so a blow-up.
 pub(super) fn solid_failure(e: pd_core::PdError, time: f64) -> RunError {
@@ -564,7 +628,10 @@ where
             None => solid_vote(&self.solver, &self.meta.scene)?,
         };
         self.vote = Some(vote);
-        Ok(vec![("peridynamics", vote)])
+        let with = with_contact(&self.solver, &self.meta.scene, vote)?;
+        let mut votes = vec![("peridynamics", vote), ("peridynamics + contact", with)];
+        votes.extend(contact_travel(&self.solver, &self.meta.scene, with));
+        Ok(votes)
     }
     fn step(&mut self, dt: f64) -> Result<(), RunError> {
         let time = self.solver.time();

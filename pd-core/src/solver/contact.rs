@@ -15,9 +15,24 @@
 //! fast particles' current positions; the list is searched again only when more than 1/32 of the
 //! particles are fast. The pairs closer than r_c are the same as a new search of every step
 //! would find; the fast particles' pair forces are added after the list's, in ascending order of
-//! (fast particle, partner), so the sums do not depend on the thread count. The stable-step
-//! estimate does not include the contact springs (with the default factor they are about as
-//! stiff as one bond of the body).
+//! (fast particle, partner), so the sums do not depend on the thread count.
+//!
+//! The springs' own stable step ([`PdSolver::contact_critical_step`]): a pair's stiffness is
+//! (c/δ) V_A V_B along the pair and −(c/δ) (r_c − r)/r V_A V_B across it, a negative
+//! stiffness that sets no step limit, so the largest eigenvalue of M⁻¹K is at most
+//! λ_c = max_A 2 Σ_B (c/δ) V_B / ρ_A (Gershgorin over the positive semi-definite part), the
+//! sum over the pairs in contact. It is taken over every unbonded candidate pair at the last
+//! force evaluation (the list's pairs, within r_c plus the skin when found, and the fast
+//! particles' partners within that reach), so a pair that comes into contact in the next step
+//! is already counted as long as no pair closes by more than the skin in one step (the
+//! drivers' travel vote, r_c/4 per particle, which they cast only when the step exceeds the
+//! stiffest single pair's critical step, [`PdSolver::contact_pair_critical_step`]). Not
+//! covered: two slow particles outside each other's list entries that both drifted a quarter
+//! r_c towards each other since the last search can come into contact uncounted for one step.
+//! A stiff contact (a large factor, as for
+//! compacted material thrown at blast speeds) thereby shortens the step instead of blowing up;
+//! the drivers add λ_c to the body's own eigenvalue bound (Weyl: λ_max(K + K_c) ≤ λ_max(K) +
+//! λ_c).
 
 use super::PdSolver;
 use constitutive::ConstitutiveModel;
@@ -58,13 +73,21 @@ pub(crate) struct ContactState<T: Real, const D: usize> {
     pub(crate) min_distance: f64,
     /// The contact potential at the last force evaluation (J).
     pub(crate) energy: f64,
+    /// λ_c of the module doc at the last force evaluation (1/s²): 0 without candidates.
+    pub(crate) eigenvalue_bound: f64,
     /// Buffers of the force pass (current positions, per-particle forces and (distance,
     /// energy)), kept so that a step allocates nothing once the first has run; not state.
     scratch: Scratch<T, D>,
 }
 
-/// Current positions, per-particle contact forces and per-particle (distance, energy).
-type Scratch<T, const D: usize> = (Vec<SVector<T, D>>, Vec<SVector<T, D>>, Vec<(f64, f64)>);
+/// Current positions, per-particle contact forces, per-particle (distance, energy) and
+/// per-particle Σ_B (c/δ) V_B of the pairs in contact.
+type Scratch<T, const D: usize> = (
+    Vec<SVector<T, D>>,
+    Vec<SVector<T, D>>,
+    Vec<(f64, f64)>,
+    Vec<f64>,
+);
 
 impl<T: Real, const D: usize> ContactState<T, D>
 where
@@ -104,17 +127,19 @@ where
     }
 
     /// Appends what evolves (the positions of the last candidate search, the search count,
-    /// the last evaluation's smallest distance and potential).
+    /// the last evaluation's smallest distance, potential and eigenvalue bound).
     pub(crate) fn save(&self, out: &mut Vec<u8>) {
         self.x_built.save(out);
-        (self.builds, (self.min_distance, self.energy)).save(out);
+        let last = ((self.min_distance, self.energy), self.eigenvalue_bound);
+        (self.builds, last).save(out);
     }
 
     /// Reads what [`ContactState::save`] wrote (no model, no list: see
     /// [`ContactState::restore`]).
     pub(crate) fn load(input: &mut &[u8]) -> Result<Self, SnapshotError> {
         let x_built = Vec::<SVector<T, D>>::load(input)?;
-        let (builds, (min_distance, energy)) = <(u64, (f64, f64))>::load(input)?;
+        let (builds, ((min_distance, energy), eigenvalue_bound)) =
+            <(u64, ((f64, f64), f64))>::load(input)?;
         Ok(Self {
             model: None,
             list: NeighborList::default(),
@@ -125,6 +150,7 @@ where
             lost_bonds: Vec::new(),
             min_distance,
             energy,
+            eigenvalue_bound,
             scratch: Default::default(),
         })
     }
@@ -134,6 +160,7 @@ where
     pub(crate) fn restore(&mut self, saved: Self) {
         (self.x_built, self.builds) = (saved.x_built, saved.builds);
         (self.min_distance, self.energy) = (saved.min_distance, saved.energy);
+        self.eigenvalue_bound = saved.eigenvalue_bound;
         self.rebuild_list();
     }
 }
@@ -160,6 +187,70 @@ where
         self.contact.min_distance
     }
 
+    /// The contact springs' critical step 2/√λ_c (s), λ_c the bound of the module doc over the
+    /// unbonded candidate pairs at the last force evaluation; +∞ without such pairs or without
+    /// contact. It holds for the next step if no particle moves more than r_c/4 in it
+    /// ([`PdSolver::contact_travel_step`]). A driver adds λ_c to the body's own eigenvalue (see
+    /// [`combined_critical_step`](crate::combined_critical_step)).
+    pub fn contact_critical_step(&self) -> f64 {
+        let lam = self.contact.eigenvalue_bound;
+        if self.contact.model.is_some() && lam > 0.0 {
+            2.0 / lam.sqrt()
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// The longest step in which no particle at its current speed moves more than r_c/4, so
+    /// that no pair closes by more than r_c/2, the candidate list's skin (s); +∞ without
+    /// contact or at rest.
+    pub fn contact_travel_step(&self) -> f64 {
+        let Some(c) = self.contact.model else {
+            return f64::INFINITY;
+        };
+        let v2 = self.v[..self.n]
+            .par_iter()
+            .map(|v| v.norm_squared().to_f64())
+            .reduce(|| 0.0, f64::max);
+        if v2 > 0.0 {
+            0.25 * c.radius.to_f64() / v2.sqrt()
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// The critical step of the stiffest single contact pair, 2/√(2 (c/δ) V/ρ) at the
+    /// smallest horizon and density and the largest volume (s; +∞ without contact): a step
+    /// within it is stable for a pair that comes into contact without having been counted in
+    /// [`PdSolver::contact_critical_step`], so the travel vote is needed only above it.
+    pub fn contact_pair_critical_step(&self) -> f64 {
+        let Some(c) = self.contact.model else {
+            return f64::INFINITY;
+        };
+        let n = self.n;
+        let lo = |v: &[T]| {
+            v[..n]
+                .iter()
+                .map(|x| x.to_f64())
+                .fold(f64::INFINITY, f64::min)
+        };
+        let hi = |v: &[T]| v[..n].iter().map(|x| x.to_f64()).fold(0.0, f64::max);
+        let (delta, rho, vol) = (
+            lo(&self.body.horizon),
+            lo(&self.body.density),
+            hi(&self.body.volume),
+        );
+        let k = self.model.elasticity().bulk().to_f64();
+        let c_delta =
+            c.stiffness_factor.to_f64() * 18.0 * k / (std::f64::consts::PI * delta.powi(5));
+        let lam = 2.0 * c_delta * vol / rho;
+        if lam > 0.0 {
+            2.0 / lam.sqrt()
+        } else {
+            f64::INFINITY
+        }
+    }
+
     /// Neighbour searches the contact stage has made.
     pub fn contact_searches(&self) -> u64 {
         self.contact.builds
@@ -170,10 +261,12 @@ where
         let Some(c) = self.contact.model else {
             self.contact.min_distance = f64::INFINITY;
             self.contact.energy = 0.0;
+            self.contact.eigenvalue_bound = 0.0;
             return;
         };
         let n = self.n;
-        let (mut x, mut forces, mut stats) = std::mem::take(&mut self.contact.scratch);
+        let (mut x, mut forces, mut stats, mut stiffness) =
+            std::mem::take(&mut self.contact.scratch);
         x.clear();
         x.extend(
             self.body.reference[..n]
@@ -240,29 +333,36 @@ where
         let lost = &self.contact.lost_bonds;
         let lost_any = |a: usize, b: usize| !lost.is_empty() && (lost[a] || lost[b]);
         let offsets = list.offsets();
+        // The pair's c/δ: its stiffness along the pair is (c/δ) V_A V_B.
+        let spring = |a: usize, b: usize| {
+            let delta = T::c(0.5) * (horizon[a] + horizon[b]);
+            c.stiffness_factor * T::c(18.0) * k / (pi * delta.powi(5))
+        };
         // The pair's force density on a is d s V_b with s = (c/δ) gap / r; its potential is
         // ½ (c/δ) gap² V_A V_B. None beyond r_c.
         let pair = |a: usize, b: usize, r: T| {
             if r >= c.radius || r <= T::zero() {
                 return None;
             }
-            let delta = T::c(0.5) * (horizon[a] + horizon[b]);
-            let micro = c.stiffness_factor * T::c(18.0) * k / (pi * delta.powi(4));
+            let c_delta = spring(a, b);
             let gap = c.radius - r;
-            let potential = 0.5 * (micro * gap * gap / delta * vol[a] * vol[b]).to_f64();
-            Some((micro * gap / (delta * r), potential))
+            let potential = 0.5 * (c_delta * gap * gap * vol[a] * vol[b]).to_f64();
+            Some((c_delta * gap / r, potential))
         };
         // The list's pairs of particles that are not fast.
         forces.resize(n, SVector::zeros());
         stats.clear();
         stats.resize(n, (f64::INFINITY, 0.0));
+        stiffness.clear();
+        stiffness.resize(n, 0.0);
         forces
             .par_iter_mut()
             .zip(stats.par_iter_mut())
+            .zip(stiffness.par_iter_mut())
             .enumerate()
-            .for_each(|(a, (force, stat))| {
+            .for_each(|(a, ((force, stat), stiff))| {
                 let mut f = SVector::<T, D>::zeros();
-                let (mut r_min, mut energy) = (f64::INFINITY, 0.0);
+                let (mut r_min, mut energy, mut k_sum) = (f64::INFINITY, 0.0, 0.0);
                 for (e, &b) in (offsets[a]..).zip(list.neighbors(a)) {
                     let b = b as usize;
                     if fast_at(a) || fast_at(b) {
@@ -288,13 +388,16 @@ where
                     let d = x[a] - x[b];
                     let r = d.norm();
                     r_min = r_min.min(r.to_f64());
+                    // Every unbonded candidate counts for the step: it may be in contact at
+                    // the next evaluation.
+                    k_sum += (spring(a, b) * vol[b]).to_f64();
                     if let Some((s, potential)) = pair(a, b, r) {
                         f += d * (s * vol[b]);
                         // Half the pair's potential on each end.
                         energy += 0.5 * potential;
                     }
                 }
-                (*force, *stat) = (f, (r_min, energy));
+                (*force, *stat, *stiff) = (f, (r_min, energy), k_sum);
             });
         for (fa, f) in self.force[..n].iter_mut().zip(&forces) {
             *fa += f;
@@ -343,6 +446,9 @@ where
                 for &(b, d, r) in row {
                     let b = b as usize;
                     r_min = r_min.min(r);
+                    let k_pair = spring(a, b);
+                    stiffness[a] += (k_pair * vol[b]).to_f64();
+                    stiffness[b] += (k_pair * vol[a]).to_f64();
                     if let Some((s, potential)) = pair(a, b, T::c(r)) {
                         self.force[a] += d * (s * vol[b]);
                         self.force[b] -= d * (s * vol[a]);
@@ -354,7 +460,14 @@ where
         }
         self.contact.min_distance = stats.iter().map(|s| s.0).fold(f64::INFINITY, f64::min);
         self.contact.energy = stats.iter().map(|s| s.1).sum();
-        self.contact.scratch = (x, forces, stats);
+        // λ_c: the Gershgorin row sum 2 Σ_B (c/δ) V_B / ρ_A, largest over the particles.
+        let density = &self.body.density;
+        self.contact.eigenvalue_bound = stiffness
+            .par_iter()
+            .zip(&density[..n])
+            .map(|(&k, &rho)| 2.0 * k / rho.to_f64())
+            .reduce(|| 0.0, f64::max);
+        self.contact.scratch = (x, forces, stats, stiffness);
     }
 }
 
@@ -463,6 +576,221 @@ mod tests {
     use super::*;
     use crate::{Body, Bonds, Conical, Options};
     use constitutive::LinearElastic;
+
+    type Solver2 = PdSolver<f64, 2, LinearElastic<f64>>;
+
+    /// Particles at `pts`, each a square of side `dx`, ρ 1,800 kg/m³, δ = 3.015 Δ, bonded
+    /// where closer than δ, E = 1e8 Pa, ν = 0.25 (K = 6.67e7 Pa), contact at 0.9 Δ with the
+    /// given factor.
+    fn solver(pts: Vec<SVector<f64, 2>>, dx: f64, stiffness_factor: f64) -> Solver2 {
+        let n = pts.len();
+        let body = Body::new(pts, vec![dx * dx; n], vec![1800.0; n], vec![3.015 * dx; n]).unwrap();
+        let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+        let model = LinearElastic::new(1e8, 0.25).unwrap();
+        let mut s = PdSolver::new(body, bonds, model, Options::bare(2)).unwrap();
+        s.set_contact(Some(Contact {
+            radius: 0.9 * dx,
+            stiffness_factor,
+        }));
+        s
+    }
+
+    /// Two lone particles in contact are one spring between equal masses: ω² = 2 k/m exactly,
+    /// k/m = (c/δ) V/ρ, which is what the Gershgorin bound gives for them.
+    #[test]
+    fn the_contact_step_of_a_lone_pair_is_its_exact_critical_step() {
+        let dx = 0.01;
+        // Far apart (beyond δ: no bond), then moved to 0.7 Δ.
+        let pts = vec![
+            SVector::<f64, 2>::zeros(),
+            SVector::<f64, 2>::new(10.0 * dx, 0.0),
+        ];
+        let mut s = solver(pts, dx, 40.0);
+        s.u[1].x = -9.3 * dx;
+        assert_eq!(
+            s.contact_critical_step(),
+            f64::INFINITY,
+            "no force pass yet"
+        );
+        s.refresh_forces();
+        let k = s.model.elasticity().bulk();
+        let delta = 3.015 * dx;
+        let c = 40.0 * 18.0 * k / (std::f64::consts::PI * delta.powi(4));
+        let omega2 = 2.0 * c / delta * dx * dx / 1800.0;
+        let exact = 2.0 / omega2.sqrt();
+        let got = s.contact_critical_step();
+        assert!((got / exact - 1.0).abs() < 1e-12, "{got} against {exact}");
+        // Out of contact again: no limit.
+        s.u[1].x = 0.0;
+        s.refresh_forces();
+        assert_eq!(s.contact_critical_step(), f64::INFINITY);
+        assert_eq!(crate::combined_critical_step(3.0, f64::INFINITY), 3.0);
+        assert_eq!(crate::combined_critical_step(3.0, 4.0), 2.4);
+    }
+
+    /// Two unbonded blocks pressed into each other with a scatter: the largest eigenvalue of
+    /// M⁻¹K_c, K_c the contact forces' Jacobian by central differences, is below the bound the
+    /// contact step is made from (the springs' negative stiffness across a pair included).
+    #[test]
+    fn the_contact_bound_exceeds_the_largest_eigenvalue_of_the_springs() {
+        let dx = 0.01;
+        let mut pts = Vec::new();
+        for x0 in [0.0, 16.0 * dx] {
+            for i in 0..6 {
+                for j in 0..6 {
+                    pts.push(SVector::<f64, 2>::new(
+                        x0 + (i as f64 + 0.5) * dx,
+                        (j as f64 + 0.5) * dx,
+                    ));
+                }
+            }
+        }
+        let n = pts.len();
+        let mut s = solver(pts, dx, 1.0);
+        let jitter = |a: usize, k: usize| {
+            let h = (a as u64 * 2654435761 + k as u64 * 40503) % 1000;
+            (h as f64 / 1000.0 - 0.5) * 0.2 * dx
+        };
+        for a in 0..n {
+            let shift = if a >= 36 { -10.5 * dx } else { 0.0 };
+            s.u[a] = SVector::<f64, 2>::new(shift + jitter(a, 0), jitter(a, 1));
+        }
+        let forces = |s: &mut Solver2| {
+            for f in &mut s.force {
+                *f = SVector::zeros();
+            }
+            s.contact_forces();
+            s.force.clone()
+        };
+        forces(&mut s);
+        let bound = s.contact.eigenvalue_bound;
+        assert!(bound > 0.0, "the blocks are in contact");
+        // K_ij = −∂F_i/∂x_j with F = V f (N), scaled by (m_i m_j)^(−1/2): symmetric, with the
+        // eigenvalues of M⁻¹K.
+        let h = 1e-7 * dx;
+        let m = 1800.0 * dx * dx;
+        let mut k = nalgebra::DMatrix::<f64>::zeros(2 * n, 2 * n);
+        for j in 0..2 * n {
+            s.u[j / 2][j % 2] += h;
+            let plus = forces(&mut s);
+            s.u[j / 2][j % 2] -= 2.0 * h;
+            let minus = forces(&mut s);
+            s.u[j / 2][j % 2] += h;
+            for i in 0..2 * n {
+                let df = (plus[i / 2][i % 2] - minus[i / 2][i % 2]) * dx * dx;
+                k[(i, j)] = -df / (2.0 * h) / m;
+            }
+        }
+        let asymmetry = (&k - k.transpose()).abs().max();
+        assert!(asymmetry <= 1e-5 * k.abs().max(), "{asymmetry}");
+        let sym = (&k + k.transpose()) * 0.5;
+        let eig = sym.symmetric_eigenvalues();
+        let largest = eig.max();
+        println!(
+            "contact springs: largest eigenvalue {largest:e}, bound {bound:e} (ratio {:.3}), \
+             smallest {:e}",
+            largest / bound,
+            eig.min()
+        );
+        assert!(
+            largest > 0.0 && largest <= bound * (1.0 + 1e-6),
+            "{largest} > {bound}"
+        );
+    }
+
+    /// A lone particle thrown at 60 m/s into a resting bonded block (P-wave speed 258 m/s).
+    /// A head-on pair stops a particle only if its potential at r = 0, ½ (c/δ) r_c² V², exceeds
+    /// the pair's relative kinetic energy: a barrier of about 370 m/s × √factor here (with
+    /// factor 1, about 1.4 P-wave speeds in general, since c ∝ K). With factor 0.01 (a barrier
+    /// of 37 m/s, as Peridigm's factor is for eroded sand at 1,400 m/s in the blast scenes) it
+    /// passes the block's first column; with factor 10⁴ and steps within the combined bound
+    /// and a travel of at most r_c/4 per step, it is stopped at the face and bounces, the
+    /// energy balance held; with the same stiff contact and the body's step alone, the steps are
+    /// above the springs' critical step and the balance is lost.
+    #[test]
+    fn a_stiff_contact_at_its_own_step_stops_a_fast_particle() {
+        let dx = 0.01;
+        let mut pts = Vec::new();
+        for i in 0..8 {
+            for j in 0..8 {
+                pts.push(SVector::<f64, 2>::new(
+                    (i as f64 + 0.5) * dx,
+                    (j as f64 + 0.5) * dx,
+                ));
+            }
+        }
+        // The projectile, 4 Δ from the block's last column (beyond δ: unbonded), level with a
+        // row of the block.
+        pts.push(SVector::<f64, 2>::new(11.5 * dx, 3.5 * dx));
+        let p = pts.len() - 1;
+        let run = |factor: f64, with_contact_step: bool| {
+            let mut s = solver(pts.clone(), dx, factor);
+            let speed = 60.0;
+            s.v[p] = SVector::<f64, 2>::new(-speed, 0.0);
+            s.refresh_forces();
+            let kinetic0 = 0.5 * 1800.0 * dx * dx * speed * speed;
+            let (mut x_min, mut r_min) = (f64::INFINITY, f64::INFINITY);
+            let (mut e0, mut e_err) = (None, 0.0_f64);
+            // Contact from about 0.5 ms on.
+            while s.time() < 2e-3 {
+                let body = 0.5 * s.conservative_critical_step();
+                // As the drivers vote, with a CFL number of 0.5.
+                let dt = if with_contact_step {
+                    let springs = 0.5
+                        * crate::combined_critical_step(
+                            s.conservative_critical_step(),
+                            s.contact_critical_step(),
+                        );
+                    if springs > 0.5 * s.contact_pair_critical_step() {
+                        springs.min(s.contact_travel_step())
+                    } else {
+                        springs
+                    }
+                } else {
+                    body
+                };
+                if s.step(dt).is_err() {
+                    // A particle of the block turned inside out: blown up.
+                    e_err = f64::INFINITY;
+                    break;
+                }
+                let x = s.body.reference[p].x + s.u[p].x;
+                x_min = x_min.min(x);
+                r_min = r_min.min(s.min_contact_distance());
+                // The balance after the bounce: within contact it swings with the
+                // integrator's O((ω Δt)²) shadow-energy error.
+                let e = s.energies().balance();
+                e_err = (e - *e0.get_or_insert(e)).abs();
+                if !x.is_finite() {
+                    break;
+                }
+            }
+            (x_min, r_min, e_err / kinetic0, s.v[p].x)
+        };
+        let (soft_x, soft_r, soft_e, _) = run(0.01, true);
+        println!("factor 0.01: deepest x {soft_x:e} m, closest {soft_r:e} m, balance {soft_e:e}");
+        assert!(
+            soft_x < 7.0 * dx,
+            "the soft contact lets it into the block: {soft_x}"
+        );
+        let (stiff_x, stiff_r, stiff_e, v_end) = run(1e4, true);
+        println!(
+            "factor 1e4, combined step: deepest x {stiff_x:e} m, closest {stiff_r:e} m, \
+             balance {stiff_e:e}, final v {v_end:e} m/s"
+        );
+        assert!(stiff_x > 8.0 * dx, "stopped at the face: {stiff_x}");
+        assert!(stiff_r > 0.45 * dx, "{stiff_r}");
+        assert!(v_end > 0.0, "it bounces: {v_end}");
+        // The soft run, whose contact is far from its step limit, closes its balance to 1.5 %
+        // (the block rings at half its conservative step): the stiff run is held to twice that.
+        assert!(
+            stiff_e < 2.0 * soft_e.max(1e-3),
+            "{stiff_e} against {soft_e}"
+        );
+        let (_, _, unstable_e, _) = run(1e4, false);
+        println!("factor 1e4, the body's step alone: balance {unstable_e:e}");
+        assert!(unstable_e.is_nan() || unstable_e > 0.1, "{unstable_e}");
+    }
 
     /// Two unbonded 12 × 12 blocks pressed into each other, a few particles of one thrown far
     /// into the other: the contact forces of the fast-particle path (no new search) equal the
