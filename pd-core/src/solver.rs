@@ -1059,6 +1059,14 @@ where
                     touched.push(a as u32);
                 }
                 for &e in list {
+                    // A pair that loses its bond inside the contact distance (a crushed,
+                    // eroding particle's neighbours) gets its distance then as its contact
+                    // distance: its spring starts unloaded.
+                    let b = self.bonds.list.indices()[e] as usize;
+                    if self.contact.model.is_some() && b < n {
+                        let r = (self.bonds.xi(a, e) + (self.u[b] - self.u[a])).norm();
+                        self.contact.bond_broke(a, b, r);
+                    }
                     self.bonds.break_entry(e);
                 }
             }

@@ -40,6 +40,7 @@ use nalgebra::SVector;
 use neighbors::snapshot::{Snapshot, SnapshotError};
 use neighbors::{CellList, Dim, DimOps, NeighborList, NeighborSearch, Radius, Real, SearchMode};
 use rayon::prelude::*;
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU8, Ordering};
 
 /// The contact model's parameters.
@@ -75,6 +76,9 @@ pub(crate) struct ContactState<T: Real, const D: usize> {
     pub(crate) energy: f64,
     /// λ_c of the module doc at the last force evaluation (1/s²): 0 without candidates.
     pub(crate) eigenvalue_bound: f64,
+    /// The contact distance of each pair whose bond broke while its ends were closer than
+    /// r_c: their distance then (key `min << 32 | max`), so that its spring starts unloaded.
+    rest: BTreeMap<u64, T>,
     /// Buffers of the force pass (current positions, per-particle forces and (distance,
     /// energy)), kept so that a step allocates nothing once the first has run; not state.
     scratch: Scratch<T, D>,
@@ -132,6 +136,24 @@ where
         self.x_built.save(out);
         let last = ((self.min_distance, self.energy), self.eigenvalue_bound);
         (self.builds, last).save(out);
+        let rest: Vec<(u64, T)> = self.rest.iter().map(|(&k, &d)| (k, d)).collect();
+        rest.save(out);
+    }
+
+    /// The key of the pair (a, b) in `rest`.
+    fn key(a: usize, b: usize) -> u64 {
+        ((a.min(b) as u64) << 32) | a.max(b) as u64
+    }
+
+    /// Notes that the bond of `a` and `b` broke with its ends `r` apart: closer than r_c, the
+    /// pair's contact distance becomes r (the smaller, if it broke before), so that bond
+    /// loss under compression (erosion) creates no contact potential.
+    pub(crate) fn bond_broke(&mut self, a: usize, b: usize, r: T) {
+        let Some(c) = self.model else { return };
+        if r < c.radius {
+            let d = self.rest.entry(Self::key(a, b)).or_insert(r);
+            *d = d.min(r);
+        }
     }
 
     /// Reads what [`ContactState::save`] wrote (no model, no list: see
@@ -140,6 +162,7 @@ where
         let x_built = Vec::<SVector<T, D>>::load(input)?;
         let (builds, ((min_distance, energy), eigenvalue_bound)) =
             <(u64, ((f64, f64), f64))>::load(input)?;
+        let rest = Vec::<(u64, T)>::load(input)?.into_iter().collect();
         Ok(Self {
             model: None,
             list: NeighborList::default(),
@@ -151,6 +174,7 @@ where
             min_distance,
             energy,
             eigenvalue_bound,
+            rest,
             scratch: Default::default(),
         })
     }
@@ -161,6 +185,7 @@ where
         (self.x_built, self.builds) = (saved.x_built, saved.builds);
         (self.min_distance, self.energy) = (saved.min_distance, saved.energy);
         self.eigenvalue_bound = saved.eigenvalue_bound;
+        self.rest = saved.rest;
         self.rebuild_list();
     }
 }
@@ -338,14 +363,26 @@ where
             let delta = T::c(0.5) * (horizon[a] + horizon[b]);
             c.stiffness_factor * T::c(18.0) * k / (pi * delta.powi(5))
         };
-        // The pair's force density on a is d s V_b with s = (c/δ) gap / r; its potential is
-        // ½ (c/δ) gap² V_A V_B. None beyond r_c.
+        // The pair's force density on a is d s V_b with s = (c/δ) gap / r, gap = r_AB − r and
+        // r_AB = r_c unless its bond broke closer (`rest`); its potential is
+        // ½ (c/δ) gap² V_A V_B. None beyond r_AB.
+        let rest = &self.contact.rest;
         let pair = |a: usize, b: usize, r: T| {
             if r >= c.radius || r <= T::zero() {
                 return None;
             }
+            let radius = if rest.is_empty() {
+                c.radius
+            } else {
+                rest.get(&ContactState::<T, D>::key(a, b))
+                    .copied()
+                    .unwrap_or(c.radius)
+            };
+            if r >= radius {
+                return None;
+            }
             let c_delta = spring(a, b);
-            let gap = c.radius - r;
+            let gap = radius - r;
             let potential = 0.5 * (c_delta * gap * gap * vol[a] * vol[b]).to_f64();
             Some((c_delta * gap / r, potential))
         };
@@ -593,6 +630,55 @@ mod tests {
             stiffness_factor,
         }));
         s
+    }
+
+    /// A 4 × 4 block compressed to 0.8 Δ erodes (all its bonds break, J = 0.64 < 0.7): its
+    /// neighbours are then inside r_c = 0.9 Δ, and their springs start unloaded at 0.8 Δ
+    /// instead of holding ½ (c/δ) (0.1 Δ)² V² each, energy no work supplied. Compressed on to
+    /// 0.76 Δ, each of the 24 nearest pairs holds ½ (c/δ) (0.04 Δ)² V².
+    #[test]
+    fn a_pair_that_loses_its_bond_inside_the_contact_distance_starts_unloaded() {
+        let dx = 0.01;
+        let pts: Vec<SVector<f64, 2>> = (0..16)
+            .map(|k| SVector::<f64, 2>::new((k / 4) as f64 * dx, (k % 4) as f64 * dx))
+            .collect();
+        let mut s = solver(pts, dx, 1.0);
+        s.options.damage = Some(crate::Damage {
+            critical_stretch: None,
+            critical_plastic_strain: None,
+            critical_jacobian: Some(0.7),
+        });
+        let squeeze = |s: &mut Solver2, ratio: f64| {
+            for a in 0..16 {
+                s.u[a] = s.body.reference[a] * (ratio - 1.0);
+                s.grad_u[a] = nalgebra::SMatrix::<f64, 2, 2>::identity() * (ratio - 1.0);
+            }
+        };
+        squeeze(&mut s, 0.8);
+        s.break_bonds();
+        assert!(!s.bonds.alive.contains(&true), "the block eroded");
+        let energy = |s: &mut Solver2| {
+            for f in &mut s.force {
+                *f = SVector::zeros();
+            }
+            s.contact_forces();
+            let largest = s.force.iter().map(|f| f.norm()).fold(0.0, f64::max);
+            (s.contact.energy, largest)
+        };
+        assert_eq!(
+            energy(&mut s),
+            (0.0, 0.0),
+            "unloaded at the distance the bonds broke"
+        );
+        squeeze(&mut s, 0.76);
+        let k = s.model.elasticity().bulk();
+        let c_delta = 18.0 * k / (std::f64::consts::PI * (3.015 * dx).powi(5));
+        let expected = 24.0 * 0.5 * c_delta * (0.04 * dx).powi(2) * dx.powi(4);
+        let (got, _) = energy(&mut s);
+        assert!(
+            (got / expected - 1.0).abs() < 1e-9,
+            "{got} against {expected}"
+        );
     }
 
     /// Two lone particles in contact are one spring between equal masses: ω² = 2 k/m exactly,
