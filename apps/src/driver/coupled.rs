@@ -313,6 +313,21 @@ where
         }
     }
 
+    /// The votes of the solid (`solid`, named `names[0]`), of the solid with its contact
+    /// springs (`names[1]`), of the gas and, where it applies, of the contact's travel.
+    fn votes(
+        &self,
+        names: [&'static str; 2],
+        solid: f64,
+        gas: f64,
+    ) -> Result<Vec<(&'static str, f64)>, RunError> {
+        let (pd, scene) = (self.solver.pd(), self.pd_meta.scene());
+        let with = super::pd::with_contact(pd, scene, solid)?;
+        let mut votes = vec![(names[0], solid), (names[1], with), ("sph", gas)];
+        votes.extend(super::pd::contact_travel(pd, scene, with.min(gas)));
+        Ok(votes)
+    }
+
     /// Scales the gas's internal energies to the target mean pressure at time `t`; returns the
     /// energy added (J).
     fn control_pressure(&mut self, t: f64) -> f64 {
@@ -571,15 +586,8 @@ where
             if let Some(floor) = floor
                 && gas < floor
             {
-                let with = super::pd::with_contact(self.solver.pd(), scene, floor)?;
-                let mut votes = vec![
-                    ("peridynamics (bound)", floor),
-                    ("peridynamics (bound) + contact", with),
-                    ("sph", gas),
-                ];
-                let dt = with.min(gas);
-                votes.extend(super::pd::contact_travel(self.solver.pd(), scene, dt));
-                return Ok(votes);
+                let names = ["peridynamics (bound)", "peridynamics (bound) + contact"];
+                return self.votes(names, floor, gas);
             }
             // Made now, at the current state (at t = 0 for a run whose gas starts above the
             // bound). Past t = 0 the solid may be plastic, damaged and in contact, where the
@@ -603,16 +611,7 @@ where
             });
         }
         let vote = self.vote.expect("found above");
-        let scene = self.pd_meta.scene();
-        let with = super::pd::with_contact(self.solver.pd(), scene, vote)?;
-        let mut votes = vec![
-            ("peridynamics", vote),
-            ("peridynamics + contact", with),
-            ("sph", gas),
-        ];
-        let dt = with.min(gas);
-        votes.extend(super::pd::contact_travel(self.solver.pd(), scene, dt));
-        Ok(votes)
+        self.votes(["peridynamics", "peridynamics + contact"], vote, gas)
     }
     fn step(&mut self, dt: f64) -> Result<(), RunError> {
         let t_mid = self.solver.time() + 0.5 * dt;
