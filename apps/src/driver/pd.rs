@@ -140,9 +140,11 @@ where
 /// The solid's vote `solid` (its own stiffness, found once) with its contact springs added:
 /// combined with the springs' critical step at the last force evaluation
 /// ([`pd_core::combined_critical_step`]), the springs' step scaled by the CFL number as the
-/// solid's own is (the combination is linear in that scale). Unchanged when no pair is in
-/// contact. A scene's fixed Δt stands, checked against 0.9 × the springs' critical step: an
-/// error under `unstable_dt = "error"` naming `time.dt`; under `"warn"` it stands unchecked.
+/// solid's own is (the combination is linear in that scale). Unchanged without unbonded
+/// candidate pairs. A scene's fixed Δt stands, checked against 0.9 × the springs' critical
+/// step alone (not combined with the solid's, whose critical step a fixed-Δt run does not
+/// keep): an unstable-time-step error under `unstable_dt = "error"`, raised by the step in
+/// which the springs' step falls below it; under `"warn"` it stands unchecked and unwarned.
 pub(super) fn with_contact<T: Real, const D: usize, M: ConstitutiveModel<T, D>>(
     solver: &PdSolver<T, D, M>,
     scene: &sm::SceneFile,

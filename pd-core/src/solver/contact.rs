@@ -23,13 +23,17 @@
 //! λ_c = max_A 2 Σ_B (c/δ) V_B / ρ_A (Gershgorin over the positive semi-definite part), the
 //! sum over the pairs in contact. It is taken over every unbonded candidate pair at the last
 //! force evaluation (the list's pairs, within r_c plus the skin when found, and the fast
-//! particles' partners within that reach), so a pair that comes into contact in the next step
-//! is already counted as long as no pair closes by more than the skin in one step (the
+//! particles' partners found in the grids), so most pairs that come into contact in the next
+//! step are already counted, as long as no pair closes by more than the skin in one step (the
 //! drivers' travel vote, r_c/4 per particle, which they cast only when the step exceeds the
-//! stiffest single pair's critical step, [`PdSolver::contact_pair_critical_step`]). Not
-//! covered: two slow particles outside each other's list entries that both drifted a quarter
-//! r_c towards each other since the last search can come into contact uncounted for one step.
-//! A stiff contact (a large factor, as for
+//! stiffest single pair's critical step, [`PdSolver::contact_pair_critical_step`]: below it a
+//! lone uncounted pair is stable by itself). Not counted, each for the one step in which it
+//! comes into contact: pairs whose bond breaks in that step (erosion; they were bonded at the
+//! last evaluation); two slow particles outside each other's list entries that both drifted a
+//! quarter r_c towards each other since the last search; a fast particle's slow partners
+//! between about 1.25 r_c and the list's reach (the grid's query is exact only within r_c).
+//! Where such a pair adds to pairs already counted, the step can be above the combined
+//! limit for that step. A stiff contact (a large factor, as for
 //! compacted material thrown at blast speeds) thereby shortens the step instead of blowing up;
 //! the drivers add λ_c to the body's own eigenvalue bound (Weyl: λ_max(K + K_c) ≤ λ_max(K) +
 //! λ_c).
@@ -85,7 +89,7 @@ pub(crate) struct ContactState<T: Real, const D: usize> {
 }
 
 /// Current positions, per-particle contact forces, per-particle (distance, energy) and
-/// per-particle Σ_B (c/δ) V_B of the pairs in contact.
+/// per-particle Σ_B (c/δ) V_B over the unbonded candidates.
 type Scratch<T, const D: usize> = (
     Vec<SVector<T, D>>,
     Vec<SVector<T, D>>,
@@ -787,7 +791,8 @@ mod tests {
     /// A lone particle thrown at 60 m/s into a resting bonded block (P-wave speed 258 m/s).
     /// A head-on pair stops a particle only if its potential at r = 0, ½ (c/δ) r_c² V², exceeds
     /// the pair's relative kinetic energy: a barrier of about 370 m/s × √factor here (with
-    /// factor 1, about 1.4 P-wave speeds in general, since c ∝ K). With factor 0.01 (a barrier
+    /// factor 1, about 1.4 P-wave speeds for this 2D lattice at Δ = 1 cm; the 3D lattice's
+    /// is 0.152 √f c_p at any Δ, docs/coupling.md). With factor 0.01 (a barrier
     /// of 37 m/s, as Peridigm's factor is for eroded sand at 1,400 m/s in the blast scenes) it
     /// passes the block's first column; with factor 10⁴ and steps within the combined bound
     /// and a travel of at most r_c/4 per step, it is stopped at the face and bounces, the

@@ -63,8 +63,9 @@ where
 {
     fn section(&self) -> String {
         // v2: the coupling forces and the contact stage's state are part of it; v3: the
-        // hourglass forces of Littlewood's stabilisation; v4: the contact's eigenvalue bound.
-        format!("pd-solver v4 {} {D}D {}", T::NAME, self.model.name())
+        // hourglass forces of Littlewood's stabilisation; v4: the contact's eigenvalue bound;
+        // v5: the contact distances of pairs whose bond broke inside it.
+        format!("pd-solver v5 {} {D}D {}", T::NAME, self.model.name())
     }
 
     /// Appends the evolving state to `out` (see the module documentation).
