@@ -268,30 +268,34 @@ fn a_restarted_peridynamic_run_is_bitwise_the_uninterrupted_one() {
     );
 }
 
-/// A malformed crush curve is refused at build time, naming the list.
+/// A malformed crush curve is refused when the scene is read, naming the list by its key.
 #[test]
 fn a_bad_crush_curve_names_its_field() {
-    for (bad, field) in [
+    for (from, to, field) in [
         (
             "pressure = [0.0, 1.0e5, 1.0e6]",
             "pressure = [0.0, 1.0e5, 1.0e4]",
+            "pressure[2]",
         ),
         (
             "density_ratio = [1.0, 1.002, 1.2]",
             "density_ratio = [1.0, 1.3, 1.2]",
+            "density_ratio[2]",
         ),
-        ("[1.0e8, 2.0e8, 5.0e8]", "[1.0e8, 2.0e8]"),
-    ]
-    .map(|(from, to)| (DP_COMPACTING.replace(from, to), from))
-    {
-        let s = scene(&block(&bad, DP_EFFECTS, STEPS));
-        let name = match field.split(' ').next().unwrap() {
-            "[1.0e8," => "compaction.unloading_bulk_modulus".to_string(),
-            f => format!("compaction.{f}"),
-        };
-        match driver::build(&s, &s.cases[0]) {
-            Ok(_) => panic!("{bad} was accepted"),
-            Err(e) => assert!(e.to_string().contains(&name), "{name} not in: {e}"),
+        (
+            "[1.0e8, 2.0e8, 5.0e8]",
+            "[1.0e8, 2.0e8]",
+            "unloading_bulk_modulus",
+        ),
+    ] {
+        let bad = DP_COMPACTING.replace(from, to);
+        let key = format!("materials.soil.drucker_prager.compaction.{field}");
+        match Scene::from_source(SceneSource::from_text(
+            "test.toml",
+            &block(&bad, DP_EFFECTS, STEPS),
+        )) {
+            Ok(_) => panic!("{to} was accepted"),
+            Err(e) => assert!(e.to_string().contains(&key), "{key} not in: {e}"),
         }
     }
 }

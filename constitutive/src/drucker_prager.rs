@@ -715,12 +715,10 @@ where
     fn strain_energy(&self, state: &Self::State) -> T {
         match &self.compaction {
             // P²/(2K(x_max)) + ‖s‖²/(4μ).
-            Some(curve) => {
-                let p = mean(&state.stress);
-                let s = norm(&deviator(&state.stress));
-                p * p / (T::c(2.0) * curve.unloading_modulus(state.compaction))
-                    + s * s / (T::c(4.0) * self.elasticity.shear())
-            }
+            Some(curve) => self.elasticity.complementary_energy_with_bulk(
+                &state.stress,
+                curve.unloading_modulus(state.compaction),
+            ),
             None => self.elasticity.complementary_energy(&state.stress),
         }
     }

@@ -110,9 +110,16 @@ impl<T: Real> Elasticity<T> {
     /// ½ σ : Dᵉ⁻¹ : σ = p²/(2K) + ‖s‖²/(4μ).
     #[inline]
     pub fn complementary_energy(&self, sigma: &Matrix3<T>) -> T {
+        self.complementary_energy_with_bulk(sigma, self.bulk)
+    }
+
+    /// p²/(2K) + ‖s‖²/(4μ) with another bulk modulus K than this one's (a compacting
+    /// material's unloading modulus of its state).
+    #[inline]
+    pub fn complementary_energy_with_bulk(&self, sigma: &Matrix3<T>, bulk: T) -> T {
         let p = mean(sigma);
         let s = norm(&deviator(sigma));
-        p * p / (T::c(2.0) * self.bulk) + s * s / (T::c(4.0) * self.shear)
+        p * p / (T::c(2.0) * bulk) + s * s / (T::c(4.0) * self.shear)
     }
 }
 

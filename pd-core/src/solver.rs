@@ -353,7 +353,9 @@ where
         shape.extend_images(&bonds.images);
         let n = body.len();
         let ne = bonds.extended_len();
-        let modulus = model.elasticity().p_wave_modulus();
+        let state0 = model.initial_state();
+        // The initial state's modulus (a compacting model's elasticity() is its densest).
+        let modulus = model.wave_modulus(&state0);
         let mut sound_speed: Vec<T> = body.density.iter().map(|&r| (modulus / r).sqrt()).collect();
         let mut rho = body.density.clone();
         let mut horizon = body.horizon.clone();
@@ -361,7 +363,6 @@ where
             ext.resize(ne, T::zero());
             bonds.images.sync_scalars(ext, n);
         }
-        let state0 = model.initial_state();
         let hourglass = match options.stabilization {
             Some(s) if s.form == StabilizationForm::Littlewood => {
                 crate::stiffness::micromodulus(&bonds, model.elasticity(), s.coefficient)
@@ -1135,19 +1136,27 @@ where
         }
         self.bonds.images.sync_tensors(&mut self.pk, n);
         self.bonds.images.sync_scalars(&mut self.rho, n);
-        if model.varying_wave_modulus() {
-            // Artificial viscosity's sound speeds follow the states' stiffness (compaction).
-            self.sound_speed[..n]
-                .par_iter_mut()
-                .zip(self.states.par_iter())
-                .enumerate()
-                .for_each(|(a, (c, state))| *c = (model.wave_modulus(state) / density[a]).sqrt());
-            self.bonds.images.sync_scalars(&mut self.sound_speed, n);
+        self.update_sound_speeds();
+    }
+
+    /// Artificial viscosity's sound speeds √(M/ρ₀) from the states' P-wave moduli, images
+    /// included: after every force evaluation and a restored state, when the model's stiffness
+    /// follows its state (compaction); otherwise they keep the values of [`PdSolver::new`].
+    pub(crate) fn update_sound_speeds(&mut self) {
+        if !self.model.varying_wave_modulus() {
+            return;
         }
+        let (model, density, n) = (&self.model, &self.body.density, self.n);
+        self.sound_speed[..n]
+            .par_iter_mut()
+            .zip(self.states.par_iter())
+            .enumerate()
+            .for_each(|(a, (c, state))| *c = (model.wave_modulus(state) / density[a]).sqrt());
+        self.bonds.images.sync_scalars(&mut self.sound_speed, n);
     }
 
     /// The sound speed √(M/ρ₀) of every particle (images included), M the P-wave modulus of
-    /// its state as of the last force evaluation (the elastic one unless the model's
+    /// its state as of the last force evaluation or restore (the initial one unless the model's
     /// stiffness evolves): artificial viscosity's.
     pub fn sound_speed(&self) -> &[T] {
         &self.sound_speed

@@ -20,6 +20,17 @@ fn is_name(s: &str) -> bool {
             .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
 }
 
+/// The warning's tail for a Drucker–Prager material without plasticity: its crush curve,
+/// if it has one, is not used either.
+fn curve_dropped(scene: &SceneFile, material: &str) -> &'static str {
+    match scene.materials.get(material) {
+        Some(Material::DruckerPrager(dp)) if dp.compaction.is_some() => {
+            ", and its crush curve (compaction) is not used"
+        }
+        _ => "",
+    }
+}
+
 struct V<'a> {
     f: &'a mut Findings,
 }
@@ -112,6 +123,88 @@ impl V<'_> {
         self.direction(&format!("{q}.axis"), axis, d, "axis");
         let radius = format!("{q}.axis_radius");
         self.positive(&radius, axis_radius, "axis radius", "m");
+    }
+    /// A crush curve (`compaction`) of a Drucker–Prager material at `p`: the rules of
+    /// `constitutive::CompactionCurve::new`, named by the scene's keys. The points are 2 to 24.
+    fn compaction(&mut self, p: &str, c: &CompactionSpec, hardening: [(&str, f64); 3]) {
+        let q = format!("{p}.compaction");
+        let n = c.density_ratio.len();
+        if !(2..=24).contains(&n) {
+            self.f.expected(
+                format!("{q}.density_ratio"),
+                format!("{n} points"),
+                "2 to 24 points",
+            );
+            return;
+        }
+        for (key, len) in [
+            ("pressure", c.pressure.len()),
+            ("unloading_bulk_modulus", c.unloading_bulk_modulus.len()),
+        ] {
+            if len != n {
+                self.f.expected(
+                    format!("{q}.{key}"),
+                    format!("{len} points"),
+                    format!("{n}, as many as {q}.density_ratio"),
+                );
+                return;
+            }
+        }
+        // (key, points, the first point's rule, strictly increasing, what is expected)
+        let lists: [(&str, &[f64], fn(f64) -> bool, bool, &str); 3] = [
+            (
+                "density_ratio",
+                &c.density_ratio,
+                |x| x == 1.0,
+                true,
+                "ratios ρ/ρ₀ from 1 (the reference density), strictly increasing",
+            ),
+            (
+                "pressure",
+                &c.pressure,
+                |x| x == 0.0,
+                false,
+                "pressures (Pa) from 0 (the stress-free reference), non-decreasing",
+            ),
+            (
+                "unloading_bulk_modulus",
+                &c.unloading_bulk_modulus,
+                |x| x > 0.0,
+                false,
+                "moduli > 0 (Pa), non-decreasing",
+            ),
+        ];
+        for (key, xs, first_ok, strict, expected) in lists {
+            let ordered = |i: usize, x: f64| match i {
+                0 => first_ok(x),
+                _ if strict => x > xs[i - 1],
+                _ => x >= xs[i - 1],
+            };
+            if let Some((i, &x)) = xs
+                .iter()
+                .enumerate()
+                .find(|&(i, &x)| !(x.is_finite() && ordered(i, x)))
+            {
+                self.f
+                    .expected(format!("{q}.{key}[{i}]"), format!("{x}"), expected);
+            }
+        }
+        if c.pressure.get(1).is_some_and(|&p1| p1 == 0.0) {
+            self.f.expected(
+                format!("{q}.pressure[1]"),
+                "0 Pa",
+                "a second point above 0 Pa (the curve must resist the first compaction)",
+            );
+        }
+        for (key, h) in hardening {
+            if h != 0.0 {
+                self.f.expected(
+                    format!("{p}.{key}"),
+                    format!("{h} with a crush curve"),
+                    "0: a compacting cone does not harden",
+                );
+            }
+        }
     }
     fn angle(&mut self, path: &str, x: f64, what: &str) {
         if !(0.0..FRAC_PI_2).contains(&x) {
@@ -348,6 +441,17 @@ pub fn validate(scene: &SceneFile, source: &SceneSource) -> Findings {
                     dp.dilation_hardening,
                     "H^ψ",
                 );
+                if let Some(c) = &dp.compaction {
+                    v.compaction(
+                        &p,
+                        c,
+                        [
+                            ("cohesion_hardening", dp.cohesion_hardening),
+                            ("friction_hardening", dp.friction_hardening),
+                            ("dilation_hardening", dp.dilation_hardening),
+                        ],
+                    );
+                }
                 if let Some(t) = dp.tension_cutoff
                     && v.non_negative(&format!("{p}.tension_cutoff"), t, "tension cut-off", "Pa")
                     && (-1.0..=1.0).contains(&dp.beta)
@@ -1133,7 +1237,7 @@ fn effects(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: 
             ) {
                 v.f.warn(
                     format!("bodies.{n}.material"),
-                    format!("body {n:?} has a Drucker–Prager material but [effects.plasticity] is absent: it stays elastic"),
+                    format!("body {n:?} has a Drucker–Prager material but [effects.plasticity] is absent: it stays elastic{}", curve_dropped(scene, &b.material)),
                 );
             }
         }

@@ -190,6 +190,8 @@ where
         (self.coupling_force, self.coupling_force_old) = (coupling_force, coupling_force_old);
         self.contact.restore(contact);
         self.hourglass_force = hourglass_force;
+        // Sound speeds are not saved: they follow from the states.
+        self.update_sound_speeds();
         Ok(())
     }
 }
