@@ -322,10 +322,7 @@ where
         gas: f64,
     ) -> Result<Vec<(&'static str, f64)>, RunError> {
         let (pd, scene) = (self.solver.pd(), self.pd_meta.scene());
-        let with = super::pd::with_contact(pd, scene, solid)?;
-        let mut votes = vec![(names[0], solid), (names[1], with), ("sph", gas)];
-        votes.extend(super::pd::contact_travel(pd, scene, with.min(gas)));
-        Ok(votes)
+        super::pd::solid_votes(pd, scene, names, solid, &[("sph", gas)])
     }
 
     /// Scales the gas's internal energies to the target mean pressure at time `t`; returns the

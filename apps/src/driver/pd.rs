@@ -145,7 +145,7 @@ where
 /// step alone (not combined with the solid's, whose critical step a fixed-Δt run does not
 /// keep): an unstable-time-step error under `unstable_dt = "error"`, raised by the step in
 /// which the springs' step falls below it; under `"warn"` it stands unchecked and unwarned.
-pub(super) fn with_contact<T: Real, const D: usize, M: ConstitutiveModel<T, D>>(
+fn with_contact<T: Real, const D: usize, M: ConstitutiveModel<T, D>>(
     solver: &PdSolver<T, D, M>,
     scene: &sm::SceneFile,
     solid: f64,
@@ -186,7 +186,7 @@ where
 /// into contact uncounted could be unstable, so the step is held to the travel in which no
 /// particle moves more than r_c/4 (`None` otherwise, without contact and for a fixed Δt). See
 /// [`PdSolver::contact_critical_step`].
-pub(super) fn contact_travel<T: Real, const D: usize, M: ConstitutiveModel<T, D>>(
+fn contact_travel<T: Real, const D: usize, M: ConstitutiveModel<T, D>>(
     solver: &PdSolver<T, D, M>,
     scene: &sm::SceneFile,
     dt: f64,
@@ -201,6 +201,27 @@ where
     solver.contact()?;
     (dt > cfl * solver.contact_pair_critical_step())
         .then(|| ("contact travel", solver.contact_travel_step()))
+}
+
+/// The votes of the solid (`solid`, named `names[0]`), of the solid with its contact springs
+/// (`names[1]`), the `others` (the gas's), and, where it applies, the contact's travel for the
+/// step all of these allow.
+pub(super) fn solid_votes<T: Real, const D: usize, M: ConstitutiveModel<T, D>>(
+    solver: &PdSolver<T, D, M>,
+    scene: &sm::SceneFile,
+    names: [&'static str; 2],
+    solid: f64,
+    others: &[(&'static str, f64)],
+) -> Result<Vec<(&'static str, f64)>, RunError>
+where
+    Dim<D>: DimOps<D>,
+{
+    let with = with_contact(solver, scene, solid)?;
+    let mut votes = vec![(names[0], solid), (names[1], with)];
+    votes.extend_from_slice(others);
+    let dt = votes.iter().map(|v| v.1).fold(f64::INFINITY, f64::min);
+    votes.extend(contact_travel(solver, scene, dt));
+    Ok(votes)
 }
 
 /// A failed explicit step of the solid at `time` as the driver reports it: a particle turned
@@ -630,10 +651,8 @@ where
             None => solid_vote(&self.solver, &self.meta.scene)?,
         };
         self.vote = Some(vote);
-        let with = with_contact(&self.solver, &self.meta.scene, vote)?;
-        let mut votes = vec![("peridynamics", vote), ("peridynamics + contact", with)];
-        votes.extend(contact_travel(&self.solver, &self.meta.scene, with));
-        Ok(votes)
+        let names = ["peridynamics", "peridynamics + contact"];
+        solid_votes(&self.solver, &self.meta.scene, names, vote, &[])
     }
     fn step(&mut self, dt: f64) -> Result<(), RunError> {
         let time = self.solver.time();

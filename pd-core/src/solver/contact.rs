@@ -83,6 +83,9 @@ pub(crate) struct ContactState<T: Real, const D: usize> {
     /// The contact distance of each pair whose bond broke while its ends were closer than
     /// r_c: their distance then (key `min << 32 | max`), so that its spring starts unloaded.
     rest: BTreeMap<u64, T>,
+    /// [`PdSolver::contact_pair_critical_step`] of the model, found when it was set (it
+    /// depends on the body's constants only).
+    pair_critical_step: f64,
     /// Buffers of the force pass (current positions, per-particle forces and (distance,
     /// energy)), kept so that a step allocates nothing once the first has run; not state.
     scratch: Scratch<T, D>,
@@ -179,6 +182,7 @@ where
             energy,
             eigenvalue_bound,
             rest,
+            pair_critical_step: f64::INFINITY,
             scratch: Default::default(),
         })
     }
@@ -201,6 +205,7 @@ where
     /// Switches short-range contact on (or off with `None`).
     pub fn set_contact(&mut self, contact: Option<Contact<T>>) {
         self.contact.model = contact;
+        self.contact.pair_critical_step = self.pair_critical_step();
         self.contact.x_built.clear();
         self.refresh_forces();
     }
@@ -253,6 +258,14 @@ where
     /// within it is stable for a pair that comes into contact without having been counted in
     /// [`PdSolver::contact_critical_step`], so the travel vote is needed only above it.
     pub fn contact_pair_critical_step(&self) -> f64 {
+        match self.contact.model {
+            Some(_) => self.contact.pair_critical_step,
+            None => f64::INFINITY,
+        }
+    }
+
+    /// [`PdSolver::contact_pair_critical_step`] from the body and the model.
+    fn pair_critical_step(&self) -> f64 {
         let Some(c) = self.contact.model else {
             return f64::INFINITY;
         };
