@@ -31,6 +31,17 @@ fn curve_dropped(scene: &SceneFile, material: &str) -> &'static str {
     }
 }
 
+/// One list of a crush curve's points and its rules (see `V::compaction`).
+struct PointList<'a> {
+    key: &'a str,
+    points: &'a [f64],
+    /// The rule of the first point.
+    first_ok: fn(f64) -> bool,
+    /// Strictly increasing (else non-decreasing).
+    strict: bool,
+    expected: &'a str,
+}
+
 struct V<'a> {
     f: &'a mut Findings,
 }
@@ -150,34 +161,34 @@ impl V<'_> {
                 return;
             }
         }
-        // (key, points, the first point's rule, strictly increasing, what is expected)
-        let lists: [(&str, &[f64], fn(f64) -> bool, bool, &str); 3] = [
-            (
-                "density_ratio",
-                &c.density_ratio,
-                |x| x == 1.0,
-                true,
-                "ratios ρ/ρ₀ from 1 (the reference density), strictly increasing",
-            ),
-            (
-                "pressure",
-                &c.pressure,
-                |x| x == 0.0,
-                false,
-                "pressures (Pa) from 0 (the stress-free reference), non-decreasing",
-            ),
-            (
-                "unloading_bulk_modulus",
-                &c.unloading_bulk_modulus,
-                |x| x > 0.0,
-                false,
-                "moduli > 0 (Pa), non-decreasing",
-            ),
+        let lists = [
+            PointList {
+                key: "density_ratio",
+                points: &c.density_ratio,
+                first_ok: |x| x == 1.0,
+                strict: true,
+                expected: "ratios ρ/ρ₀ from 1 (the reference density), strictly increasing",
+            },
+            PointList {
+                key: "pressure",
+                points: &c.pressure,
+                first_ok: |x| x == 0.0,
+                strict: false,
+                expected: "pressures (Pa) from 0 (the stress-free reference), non-decreasing",
+            },
+            PointList {
+                key: "unloading_bulk_modulus",
+                points: &c.unloading_bulk_modulus,
+                first_ok: |x| x > 0.0,
+                strict: false,
+                expected: "moduli > 0 (Pa), non-decreasing",
+            },
         ];
-        for (key, xs, first_ok, strict, expected) in lists {
+        for l in lists {
+            let xs = l.points;
             let ordered = |i: usize, x: f64| match i {
-                0 => first_ok(x),
-                _ if strict => x > xs[i - 1],
+                0 => (l.first_ok)(x),
+                _ if l.strict => x > xs[i - 1],
                 _ => x >= xs[i - 1],
             };
             if let Some((i, &x)) = xs
@@ -186,7 +197,7 @@ impl V<'_> {
                 .find(|&(i, &x)| !(x.is_finite() && ordered(i, x)))
             {
                 self.f
-                    .expected(format!("{q}.{key}[{i}]"), format!("{x}"), expected);
+                    .expected(format!("{q}.{}[{i}]", l.key), format!("{x}"), l.expected);
             }
         }
         if c.pressure.get(1).is_some_and(|&p1| p1 == 0.0) {
