@@ -3,7 +3,8 @@
 //! The experiment of Bergeron et al. the paper compares with (Sec. 5.4, Figs. 11–12): a barrel
 //! (radius 45.72 cm, height 71.07 cm, rigid wall and bottom) full of sand, a 100 g C4 disk (JWL)
 //! with its faces parallel to the surface at a depth of burial (top face to surface) of 3 or
-//! 8 cm, 0.8 ms. The scene (default `scenes/buried-charge.toml`) sweeps the depth of burial, the
+//! 8 cm, 0.8 ms. The scene (default `scenes/buried-charge-compacting.toml`, the sand over a
+//! dry-sand crush curve; `scenes/buried-charge.toml` is the elastic–plastic sand without one) sweeps the depth of burial, the
 //! lattice spacing and the sand's parameters (the base set and variants of c and φ, for the
 //! sensitivity the issue asks for); every case picked runs by the driver of `pdsph run` into
 //! `DIR/<case>/` (series, VTK frames, the driver's plots). Then:
@@ -47,7 +48,7 @@ use std::process::ExitCode;
 )]
 struct Cli {
     /// Scene file.
-    #[arg(long, default_value = "scenes/buried-charge.toml")]
+    #[arg(long, default_value = "scenes/buried-charge-compacting.toml")]
     scene: PathBuf,
     /// Output folder (a sub-folder per case).
     #[arg(long, default_value = "out/buried-charge")]
