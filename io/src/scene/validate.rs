@@ -20,17 +20,6 @@ fn is_name(s: &str) -> bool {
             .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
 }
 
-/// The warning's tail for a Drucker–Prager material without plasticity: its crush curve,
-/// if it has one, is not used either.
-fn curve_dropped(scene: &SceneFile, material: &str) -> &'static str {
-    match scene.materials.get(material) {
-        Some(Material::DruckerPrager(dp)) if dp.compaction.is_some() => {
-            ", and its crush curve (compaction) is not used"
-        }
-        _ => "",
-    }
-}
-
 /// One list of a crush curve's points and its rules (see `V::compaction`).
 struct PointList<'a> {
     key: &'a str,
@@ -135,9 +124,11 @@ impl V<'_> {
         let radius = format!("{q}.axis_radius");
         self.positive(&radius, axis_radius, "axis radius", "m");
     }
-    /// A crush curve (`compaction`) of a Drucker–Prager material at `p`: the rules of
-    /// `constitutive::CompactionCurve::new`, named by the scene's keys. The points are 2 to 24.
-    fn compaction(&mut self, p: &str, c: &CompactionSpec, hardening: [(&str, f64); 3]) {
+    /// The crush curve (`compaction`) of the Drucker–Prager material `dp` at `p`, if it has
+    /// one: the rules of `constitutive::CompactionCurve::new`, named by the scene's keys (the
+    /// points are 2 to 24), and a cone that does not harden.
+    fn compaction(&mut self, p: &str, dp: &DruckerPragerMaterial) {
+        let Some(c) = &dp.compaction else { return };
         let q = format!("{p}.compaction");
         let n = c.density_ratio.len();
         if !(2..=24).contains(&n) {
@@ -207,7 +198,11 @@ impl V<'_> {
                 "a second point above 0 Pa (the curve must resist the first compaction)",
             );
         }
-        for (key, h) in hardening {
+        for (key, h) in [
+            ("cohesion_hardening", dp.cohesion_hardening),
+            ("friction_hardening", dp.friction_hardening),
+            ("dilation_hardening", dp.dilation_hardening),
+        ] {
             if h != 0.0 {
                 self.f.expected(
                     format!("{p}.{key}"),
@@ -452,17 +447,7 @@ pub fn validate(scene: &SceneFile, source: &SceneSource) -> Findings {
                     dp.dilation_hardening,
                     "H^ψ",
                 );
-                if let Some(c) = &dp.compaction {
-                    v.compaction(
-                        &p,
-                        c,
-                        [
-                            ("cohesion_hardening", dp.cohesion_hardening),
-                            ("friction_hardening", dp.friction_hardening),
-                            ("dilation_hardening", dp.dilation_hardening),
-                        ],
-                    );
-                }
+                v.compaction(&p, dp);
                 if let Some(t) = dp.tension_cutoff
                     && v.non_negative(&format!("{p}.tension_cutoff"), t, "tension cut-off", "Pa")
                     && (-1.0..=1.0).contains(&dp.beta)
@@ -1242,13 +1227,15 @@ fn effects(v: &mut V<'_>, scene: &SceneFile, any_gas: bool, any_solid: bool, d: 
         }
     } else {
         for (n, b) in scene.bodies.iter() {
-            if matches!(
-                scene.materials.get(&b.material),
-                Some(Material::DruckerPrager(_))
-            ) {
+            if let Some(Material::DruckerPrager(dp)) = scene.materials.get(&b.material) {
+                // Its crush curve, if it has one, is not used either.
+                let curve = match dp.compaction {
+                    Some(_) => ", and its crush curve (compaction) is not used",
+                    None => "",
+                };
                 v.f.warn(
                     format!("bodies.{n}.material"),
-                    format!("body {n:?} has a Drucker–Prager material but [effects.plasticity] is absent: it stays elastic{}", curve_dropped(scene, &b.material)),
+                    format!("body {n:?} has a Drucker–Prager material but [effects.plasticity] is absent: it stays elastic{curve}"),
                 );
             }
         }
