@@ -798,17 +798,30 @@ fn the_soil_blast_binary_runs_its_scene_past_the_near_field_crush() {
 }
 
 /// The buried-charge binary (Bergeron's barrel, Fig. 12) end to end on a small barrel
-/// (radius 0.15 m) at Δ = 15 mm for 60 µs, both depths of burial: the scene runs through the
-/// driver with the cylindrical wall, the C4 (JWL) charge and erosion; the per-depth files are
-/// written; the energy budget closes within issue 8's 2 % and the shallower charge's bubble
-/// is the higher (the binary's own acceptance, exit code 0, with a single spacing).
+/// (radius 0.15 m) at Δ = 15 mm for 60 µs, both depths of burial, on the binary's default scene
+/// (the sand compacting along its crush curve): the scene runs through the driver with the
+/// cylindrical wall, the C4 (JWL) charge and erosion; the per-depth files are written; the
+/// energy budget closes within issue 8's 2 % and the shallower charge's bubble is the higher
+/// (the binary's own acceptance, exit code 0, with a single spacing).
 #[test]
 fn the_buried_charge_binary_runs_both_depths() {
+    buried_charge_on_a_small_barrel("buried-charge-compacting.toml");
+}
+
+/// The same on the elastic–plastic sand without the crush curve (`--scene
+/// scenes/buried-charge.toml`).
+#[test]
+fn the_buried_charge_binary_runs_both_depths_in_the_elastic_sand() {
+    buried_charge_on_a_small_barrel("buried-charge.toml");
+}
+
+fn buried_charge_on_a_small_barrel(scene_file: &str) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-    let dir = out_dir("buried-charge");
+    let dir = out_dir(scene_file.trim_end_matches(".toml"));
     std::fs::create_dir_all(&dir).unwrap();
-    let text = std::fs::read_to_string(root.join("scenes/buried-charge.toml")).unwrap();
+    let text = std::fs::read_to_string(root.join("scenes").join(scene_file)).unwrap();
     let sweep = text.find("[[sweep]]").expect("the scene's sweep");
+    assert_eq!(text.matches("radius = 0.4572").count(), 2, "body and wall");
     let text = text[..sweep]
         .replace("radius = 0.4572", "radius = 0.15")
         .replace("end_time = 0.8e-3", "end_time = 60e-6")
@@ -816,8 +829,7 @@ fn the_buried_charge_binary_runs_both_depths() {
         + "[[sweep]]\nkey = \"bodies.c4.geometry.charge.top\"\n\
            values = [[0.0, 0.0, 0.6807], [0.0, 0.0, 0.6307]]\nlabels = [\"dob3\", \"dob8\"]\n\
            [[sweep]]\nkey = \"lattice.spacing\"\nvalues = [0.015]\nlabels = [\"coarse\"]\n";
-    assert_eq!(text.matches("radius = 0.15").count(), 2, "body and wall");
-    let scene = dir.join("buried-charge.toml");
+    let scene = dir.join(scene_file);
     std::fs::write(&scene, text).unwrap();
     run_verification(
         env!("CARGO_BIN_EXE_buried-charge"),

@@ -331,9 +331,14 @@ fn main() -> ExitCode {
         }
     };
     for (label, v) in &runs.results {
+        // A run that ends before 0.5 ms has no height there (NaN in buried.csv).
+        let at_bubble_time = match v.height_at(BUBBLE_TIME) {
+            h if h.is_nan() => "not reached".to_string(),
+            h => format!("{h:.4e} m"),
+        };
         println!(
             "{label:<20} DOB {:.3} m, Δ = {} m, c = {} Pa, φ = {:.4}: {} PD + {} SPH particles; \
-             bubble {:.4e} m at 0.5 ms, {:.4e} m at {:.3e} s; energy budget within {:.3} %; \
+             bubble {at_bubble_time} at 0.5 ms, {:.4e} m at {:.3e} s; energy budget within {:.3} %; \
              {} steps in {:.1} s",
             v.dob,
             v.spacing,
@@ -341,7 +346,6 @@ fn main() -> ExitCode {
             v.sand.friction_angle,
             v.pd_particles,
             v.gas_particles,
-            v.height_at(BUBBLE_TIME),
             v.end_height(),
             v.time.last().copied().unwrap_or(0.0),
             100.0 * v.energy_error,
