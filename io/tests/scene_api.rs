@@ -116,3 +116,42 @@ fn warnings_do_not_stop_a_scene() {
         s.warnings
     );
 }
+
+/// `merge = true`: a swept table sets its keys in the table at the sweep's key and keeps the
+/// rest as written, nested tables merged in turn; `{}` is the scene as written.
+#[test]
+fn a_merging_sweep_varies_one_key_of_a_table() {
+    use pdsph_io::scene::model::{Geometry, Material};
+    let text = BALL[..BALL.find("[[sweep]]").unwrap()].to_string()
+        + "[[sweep]]\nkey = \"materials.rock.elastic\"\nmerge = true\n\
+           values = [{}, { youngs_modulus = 2e9 }]\nlabels = [\"base\", \"stiff\"]\n\
+           [[sweep]]\nkey = \"bodies.ball.geometry\"\nmerge = true\n\
+           values = [{ sphere = { radius = 0.3 } }]\nlabels = [\"small\"]\n";
+    let s = load(&text);
+    let rock = |label: &str| {
+        let c = s.case(Some(label)).unwrap();
+        let Some(Material::Elastic(m)) = c.scene.materials.get("rock") else {
+            panic!("rock is elastic");
+        };
+        let Geometry::Sphere { centre, radius } = &c.scene.bodies.get("ball").unwrap().geometry
+        else {
+            panic!("the ball stays a sphere");
+        };
+        (m.clone(), centre.clone(), *radius)
+    };
+    let (base, centre, radius) = rock("base-small");
+    assert_eq!(
+        (base.density, base.youngs_modulus, base.poisson_ratio),
+        (2000.0, 1e9, 0.2)
+    );
+    assert_eq!((centre, radius), (vec![0.0; 3], 0.3));
+    let (stiff, _, _) = rock("stiff-small");
+    assert_eq!(
+        (stiff.density, stiff.youngs_modulus, stiff.poisson_ratio),
+        (2000.0, 2e9, 0.2)
+    );
+    // Without merge the same table value replaces the material, which then lacks its density.
+    let replacing = text.replacen("merge = true\n", "", 1);
+    let e = Scene::from_source(SceneSource::from_text("t.toml", &replacing)).unwrap_err();
+    assert!(e.to_string().contains("density"), "{e}");
+}

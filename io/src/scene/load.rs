@@ -140,8 +140,7 @@ impl Scene {
             let mut doc = root.clone();
             let mut ok = true;
             for o in &overrides {
-                let value = axes[o.axis].values[o.value].clone();
-                if let Err(msg) = set_path(doc.get_mut(), &o.key, value) {
+                if let Err(msg) = axes[o.axis].apply(doc.get_mut(), o.value) {
                     diags.push(Diagnostic {
                         severity: Severity::Error,
                         file: source.file.clone(),
@@ -228,7 +227,7 @@ impl Scene {
         let axes = sweep_axes(&root, &self.source, &mut Vec::new()).unwrap_or_default();
         for o in &case.overrides {
             if let Some(a) = axes.get(o.axis) {
-                let _ = set_path(root.get_mut(), &o.key, a.values[o.value].clone());
+                let _ = a.apply(root.get_mut(), o.value);
             }
         }
         findings
@@ -275,6 +274,9 @@ struct Axis<'i> {
     key_span: std::ops::Range<usize>,
     values: Vec<Spanned<DeValue<'i>>>,
     labels: Vec<String>,
+    /// `merge = true`: each value is a table of keys set in the table at `key` (nested tables
+    /// merged in turn), the rest of that table as written.
+    merge: bool,
 }
 
 impl Default for Axis<'_> {
@@ -284,6 +286,55 @@ impl Default for Axis<'_> {
             key_span: 0..0,
             values: Vec::new(),
             labels: Vec::new(),
+            merge: false,
+        }
+    }
+}
+
+impl<'i> Axis<'i> {
+    /// Sets this axis's value `j` in `doc`: in place of the value at its key, or merged into
+    /// the table there.
+    fn apply(&self, doc: &mut DeTable<'i>, j: usize) -> Result<(), String> {
+        let value = self.values[j].clone();
+        if !self.merge {
+            return set_path(doc, &self.key, value);
+        }
+        let key = &self.key;
+        let last = key.rsplit('.').next().unwrap_or(key);
+        let Some(DeValue::Table(table)) =
+            parent_table(doc, key)?.get_mut(last).map(|v| v.get_mut())
+        else {
+            return Err(format!(
+                "sweep key {key:?} with merge = true: the scene has no table {key:?} to merge into"
+            ));
+        };
+        match value.into_inner() {
+            DeValue::Table(entries) => {
+                merge_into(table, entries);
+                Ok(())
+            }
+            _ => Err(format!(
+                "sweep key {key:?} with merge = true: value {j} is not a table"
+            )),
+        }
+    }
+}
+
+/// Sets each entry of `entries` in `table`; where both hold a table under the same key, the
+/// entry's keys are merged into it instead.
+fn merge_into<'i>(table: &mut DeTable<'i>, entries: DeTable<'i>) {
+    for (k, v) in entries {
+        match table.get_mut(k.get_ref().as_ref()) {
+            Some(old) if old.get_ref().is_table() && v.get_ref().is_table() => {
+                if let (DeValue::Table(old), DeValue::Table(new)) = (old.get_mut(), v.into_inner())
+                {
+                    merge_into(old, new);
+                }
+            }
+            Some(old) => *old = v,
+            None => {
+                table.insert(k, v);
+            }
         }
     }
 }
@@ -424,11 +475,41 @@ fn sweep_axes<'i>(
                 return None;
             }
         }
+        let merge = match t.get("merge") {
+            None => false,
+            Some(m) => match m.get_ref() {
+                DeValue::Boolean(b) => *b,
+                _ => {
+                    err(
+                        m.span(),
+                        format!("sweep[{i}].merge"),
+                        "not a boolean",
+                        "merge = true (each value a table of keys set in the table at `key`) \
+                         or false",
+                    );
+                    return None;
+                }
+            },
+        };
+        let not_a_table = values
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.get_ref().is_table());
+        if let (true, Some((j, v))) = (merge, not_a_table) {
+            err(
+                v.span(),
+                format!("sweep[{i}].values[{j}]"),
+                "not a table, with merge = true",
+                &format!("a table of keys to set in {key}"),
+            );
+            return None;
+        }
         axes.push(Axis {
             key: key.to_string(),
             key_span,
             values: values.iter().cloned().collect(),
             labels,
+            merge,
         });
     }
     Some(axes)
@@ -468,6 +549,26 @@ fn set_path<'i>(
     key: &str,
     value: Spanned<DeValue<'i>>,
 ) -> Result<(), String> {
+    let table = parent_table(doc, key)?;
+    let last = key.rsplit('.').next().unwrap_or(key);
+    let span = value.span();
+    match table.get_mut(last) {
+        Some(v) => *v = value,
+        None => {
+            table.insert(
+                Spanned::new(span, std::borrow::Cow::Owned(last.to_string())),
+                value,
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The table that holds the last part of the dotted `key`.
+fn parent_table<'d, 'i>(
+    doc: &'d mut DeTable<'i>,
+    key: &str,
+) -> Result<&'d mut DeTable<'i>, String> {
     let parts: Vec<&str> = key.split('.').collect();
     if parts.iter().any(|p| p.is_empty()) || parts[0] == "sweep" {
         return Err(format!("sweep key {key:?} is not a key path of the scene"));
@@ -485,18 +586,7 @@ fn set_path<'i>(
             }
         };
     }
-    let last = parts[parts.len() - 1];
-    let span = value.span();
-    match table.get_mut(last) {
-        Some(v) => *v = value,
-        None => {
-            table.insert(
-                Spanned::new(span, std::borrow::Cow::Owned(last.to_string())),
-                value,
-            );
-        }
-    }
-    Ok(())
+    Ok(table)
 }
 
 enum Seg<'a> {

@@ -1773,6 +1773,11 @@ pub struct SweepAxis {
     /// Case labels, one per value. Default: the values written out.
     #[serde(default)]
     pub labels: Option<Vec<String>>,
+    /// Each value a table of keys set in the table at `key` (nested tables merged in turn),
+    /// the rest of that table as written: `values = [{}, { cohesion = 10e3 }]` varies one
+    /// parameter of a material. Default false: each value replaces the one at `key`.
+    #[serde(default)]
+    pub merge: bool,
 }
 
 #[cfg(test)]
