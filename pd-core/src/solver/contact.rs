@@ -81,7 +81,8 @@ pub(crate) struct ContactState<T: Real, const D: usize> {
     /// λ_c of the module doc at the last force evaluation (1/s²): 0 without candidates.
     pub(crate) eigenvalue_bound: f64,
     /// The contact distance of each pair whose bond broke while its ends were closer than
-    /// r_c: their distance then (key `min << 32 | max`), so that its spring starts unloaded.
+    /// r_c: their distance then (key `min << 32 | max`), so that its spring starts unloaded;
+    /// until the pair is r_c or more apart at a force evaluation.
     rest: BTreeMap<u64, T>,
     /// [`PdSolver::contact_pair_critical_step`] of the model, found when it was set (it
     /// depends on the body's constants only).
@@ -521,6 +522,13 @@ where
             .zip(&density[..n])
             .map(|(&k, &rho)| 2.0 * k / rho.to_f64())
             .reduce(|| 0.0, f64::max);
+        // A pair whose bond broke inside r_c and that has since moved r_c or more apart meets
+        // the full r_c from now on, like any pair that never shared a bond: its entry goes.
+        // No jump in the potential, which is zero at r ≥ r_c by either contact distance.
+        self.contact.rest.retain(|&key, _| {
+            let (a, b) = ((key >> 32) as usize, (key & 0xffff_ffff) as usize);
+            (x[a] - x[b]).norm() < c.radius
+        });
         self.contact.scratch = (x, forces, stats, stiffness);
     }
 }
@@ -652,7 +660,9 @@ mod tests {
     /// A 4 × 4 block compressed to 0.8 Δ erodes (all its bonds break, J = 0.64 < 0.7): its
     /// neighbours are then inside r_c = 0.9 Δ, and their springs start unloaded at 0.8 Δ
     /// instead of holding ½ (c/δ) (0.1 Δ)² V² each, energy no work supplied. Compressed on to
-    /// 0.76 Δ, each of the 24 nearest pairs holds ½ (c/δ) (0.04 Δ)² V².
+    /// 0.76 Δ, each of the 24 nearest pairs holds ½ (c/δ) (0.04 Δ)² V². Once apart by more
+    /// than r_c (at 0.95 Δ) the pairs meet the full r_c again: back at 0.85 Δ each holds
+    /// ½ (c/δ) (0.05 Δ)² V² (with the distance of 0.8 Δ kept, none).
     #[test]
     fn a_pair_that_loses_its_bond_inside_the_contact_distance_starts_unloaded() {
         let dx = 0.01;
@@ -691,6 +701,21 @@ mod tests {
         let k = s.model.elasticity().bulk();
         let c_delta = 18.0 * k / (std::f64::consts::PI * (3.015 * dx).powi(5));
         let expected = 24.0 * 0.5 * c_delta * (0.04 * dx).powi(2) * dx.powi(4);
+        let (got, _) = energy(&mut s);
+        assert!(
+            (got / expected - 1.0).abs() < 1e-9,
+            "{got} against {expected}"
+        );
+        assert_eq!(
+            s.contact.rest.len(),
+            24,
+            "the 24 nearest pairs broke inside r_c"
+        );
+        squeeze(&mut s, 0.95);
+        assert_eq!(energy(&mut s), (0.0, 0.0), "all pairs beyond r_c");
+        assert!(s.contact.rest.is_empty(), "{:?}", s.contact.rest);
+        squeeze(&mut s, 0.85);
+        let expected = 24.0 * 0.5 * c_delta * (0.05 * dx).powi(2) * dx.powi(4);
         let (got, _) = energy(&mut s);
         assert!(
             (got / expected - 1.0).abs() < 1e-9,
