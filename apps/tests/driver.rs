@@ -373,6 +373,65 @@ fn the_guard_stops_a_blow_up_with_step_field_and_a_last_frame() {
     assert_eq!(frames.len(), 1);
 }
 
+/// A block falling (at 10⁴ g) onto another, held fixed, with a fixed Δt that the solid allows but the contact
+/// springs, once the blocks meet, do not (`unstable_dt = "error"`): the run stops at the step
+/// whose springs' critical step falls below Δt, with the error named and a last frame written.
+/// (One body of two boxes 0.5 m apart, beyond the horizon: no bond joins them.)
+#[test]
+fn a_fixed_step_the_contact_springs_do_not_allow_stops_the_run_with_a_last_frame() {
+    let text = r#"
+schema = 1
+name = "two-blocks"
+precision = "f64"
+dimension = 3
+[lattice]
+spacing = 0.1
+[materials.soil.elastic]
+density = 1800.0
+youngs_modulus = 98454200.0
+poisson_ratio = 0.25
+[bodies.blocks]
+material = "soil"
+geometry = { union = [
+    { box = { min = [0.0, 0.0, 0.0], max = [0.6, 0.6, 0.6] } },
+    { box = { min = [0.0, 0.0, 1.0], max = [0.6, 0.6, 1.6] } },
+] }
+[boundaries.below]
+region = { box = { min = [-inf, -inf, -inf], max = [inf, inf, 0.7] } }
+condition = "fixed"
+[effects.gravity]
+acceleration = [0.0, 0.0, -1.0e5]
+[effects.contact]
+distance_ratio = 0.9
+stiffness_ratio = 1.0e6
+[solver.explicit]
+[time]
+dt = 1e-5
+steps = 800
+[output.vtk]
+every = 200
+fields = ["velocity"]
+"#;
+    let s = scene(text);
+    let dir = out_dir("contact-step");
+    let e = driver::run(&s, &s.cases[0], build(&s).as_mut(), &RunOptions::new(&dir)).unwrap_err();
+    let RunError::Solver(what) = &e else {
+        panic!("expected the springs' step to refuse the fixed Δt, got {e}");
+    };
+    assert!(
+        what.contains("contact springs") && what.starts_with("at step "),
+        "{what}"
+    );
+    assert!(what.contains("last frame"), "{what}");
+    let frames = pdsph_io::vtk::read_pvd(dir.join("blowup.pvd")).unwrap();
+    assert_eq!(frames.len(), 1);
+    // The blocks met during the run, not at its start: the candidate pairs (within 1.35 r_c)
+    // appear once 0.365 m of the 0.5 m gap has closed, after √(2 × 0.365 / 10⁵) = 2.7 ms
+    // (about 270 steps).
+    let series = pdsph_io::vtk::read_pvd(dir.join("frames.pvd")).unwrap();
+    assert!((2..=3).contains(&series.len()), "{} frames", series.len());
+}
+
 #[test]
 fn the_energy_guard_fires_at_its_threshold() {
     // A stable run whose energy balance moves only by the integrator's error: it passes with

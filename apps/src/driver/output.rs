@@ -655,7 +655,10 @@ pub fn run(
         if opts.max_steps.is_some_and(|m| taken >= m) {
             break;
         }
-        let votes = sim.stable_dt()?;
+        let votes = match sim.stable_dt() {
+            Ok(v) => v,
+            Err(e) => return Err(failed(sim, &mut w, e)),
+        };
         let mut dt = votes.iter().map(|v| v.1).fold(f64::INFINITY, f64::min);
         if !(dt.is_finite() && dt > 0.0) {
             return Err(blow_up(
@@ -668,10 +671,8 @@ pub fn run(
         if t + dt > end_time {
             dt = end_time - t;
         }
-        match sim.step(dt) {
-            Ok(()) => {}
-            Err(RunError::BlowUp { what, .. }) => return Err(blow_up(sim, &mut w, what)),
-            Err(e) => return Err(e),
+        if let Err(e) = sim.step(dt) {
+            return Err(failed(sim, &mut w, e));
         }
         taken += 1;
         if let Some(nf) = sim.non_finite() {
@@ -789,11 +790,30 @@ fn run_static(
 fn blow_up(sim: &dyn Simulation, w: &mut Writers, what: String) -> RunError {
     let step = sim.steps();
     let time = sim.time();
-    let what = match last_frame(sim, w) {
+    let what = with_last_frame(sim, w, what);
+    RunError::BlowUp { step, time, what }
+}
+
+/// A failure of a step or of the stable-step votes during the run (a blow-up, or a solver's
+/// error such as the contact springs' step falling below a fixed Δt), with the last frame
+/// written for inspection once the run has stepped; the error keeps its kind (exit code).
+fn failed(sim: &dyn Simulation, w: &mut Writers, e: RunError) -> RunError {
+    match e {
+        RunError::BlowUp { what, .. } => blow_up(sim, w, what),
+        RunError::Solver(what) if sim.steps() > 0 => {
+            let what = format!("at step {}, t = {:e} s: {what}", sim.steps(), sim.time());
+            RunError::Solver(with_last_frame(sim, w, what))
+        }
+        e => e,
+    }
+}
+
+/// `what` with where the last frame went (or why it could not be written).
+fn with_last_frame(sim: &dyn Simulation, w: &mut Writers, what: String) -> String {
+    match last_frame(sim, w) {
         Ok(p) => format!("{what}; last frame {}", p.display()),
         Err(e) => format!("{what}; the last frame could not be written: {e}"),
-    };
-    RunError::BlowUp { step, time, what }
+    }
 }
 
 fn last_frame(sim: &dyn Simulation, w: &mut Writers) -> Result<PathBuf, RunError> {

@@ -144,7 +144,8 @@ where
 /// candidate pairs. A scene's fixed Δt stands, checked against 0.9 × the springs' critical
 /// step alone (not combined with the solid's, whose critical step a fixed-Δt run does not
 /// keep): an unstable-time-step error under `unstable_dt = "error"`, raised by the step in
-/// which the springs' step falls below it; under `"warn"` it stands unchecked and unwarned.
+/// which the springs' step falls below it (the driver writes the last frame with it); under
+/// `"warn"` it stands unchecked and unwarned.
 fn with_contact<T: Real, const D: usize, M: ConstitutiveModel<T, D>>(
     solver: &PdSolver<T, D, M>,
     scene: &sm::SceneFile,
