@@ -886,6 +886,27 @@ where
     fn kick(&mut self, h: T, t: f64) {
         let (constrained, constraints) = (&self.constrained, &self.constraints);
         let n = self.n;
+        if !constraints.is_empty() {
+            // A prescribed velocity that changes (a ramp, a step at the start) jumps the
+            // constrained components past what the forces give, by the impulse m Δv of the
+            // constraint, whose work is the kinetic energy it adds, ½ m (v₁² − v₀²) (the
+            // reaction −(L + b) of `accelerate` balances the forces only). Summed in particle
+            // order, the same for any thread count.
+            let (density, volume) = (&self.body.density, &self.body.volume);
+            let mut jump = 0.0;
+            for (a, c) in constrained[..n].iter().enumerate() {
+                for k in 0..D {
+                    if c[k] != u32::MAX {
+                        let con = &constraints[c[k] as usize];
+                        let v1 = (con.velocity[k] * T::c(con.time.at(t))).to_f64();
+                        let v0 = (self.v[a][k] + self.a[a][k] * h).to_f64();
+                        let m = (density[a] * volume[a]).to_f64();
+                        jump += 0.5 * m * (v1 * v1 - v0 * v0);
+                    }
+                }
+            }
+            self.energies.constraint_work += jump;
+        }
         self.v[..n]
             .par_iter_mut()
             .zip(self.a.par_iter())

@@ -783,3 +783,51 @@ fn the_plastic_strain_criterion_breaks_the_bonds_of_yielded_particles() {
     );
     assert!(broken > 0 && broken < s.bonds().alive.len());
 }
+
+/// A bar driven at one end by a velocity ramped from 0 to 1 m/s over 200 steps and then held,
+/// the other end free: the constraint's work (its reaction's, and the impulses that make the
+/// ramp) balances the kinetic and strain energy it puts in. The balance closes to 1e-6 of the
+/// energy put in (velocity Verlet's error here); without the impulses' work it misses the
+/// driven end's kinetic energy, 2.5 % of it. Tolerance 0.1 %, between the two.
+#[test]
+fn a_ramped_velocity_constraint_books_the_energy_it_puts_in() {
+    let body = block::<f64>([30, 3, 3], 0.01, [0.0; 3]);
+    let n = body.len();
+    let bonds = Bonds::build(&body, &Conical, &mut CellList::new()).unwrap();
+    let mut s = PdSolver::new(
+        body,
+        bonds,
+        LinearElastic::new(1e8, 0.25).unwrap(),
+        Options::bare(3),
+    )
+    .unwrap();
+    let x: Vec<SVector<f64, 3>> = s.body().reference.clone();
+    let left: Vec<u32> = (0..n as u32).filter(|&i| x[i as usize].x < 0.02).collect();
+    let dt = s.stable_time_step() * 0.5;
+    s.add_constraint(Constraint::velocity(
+        left,
+        Vector3::new(-1.0, 0.0, 0.0),
+        TimeFunction::Ramp {
+            duration: 200.0 * dt,
+            cosine: false,
+        },
+    ))
+    .unwrap();
+    for _ in 0..1000 {
+        s.step(dt).unwrap();
+    }
+    let e = s.energies();
+    let put_in = e.constraint_work;
+    println!(
+        "constraint work {put_in:e} J, kinetic {:e} J, strain {:e} J, balance {:e} J",
+        e.kinetic,
+        e.strain(),
+        e.balance()
+    );
+    assert!(put_in > 0.0 && e.kinetic > 0.0);
+    assert!(
+        e.balance().abs() < 1e-3 * put_in,
+        "balance {:e} of {put_in:e} J",
+        e.balance()
+    );
+}
