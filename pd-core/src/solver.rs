@@ -171,7 +171,8 @@ impl<T: Real> Options<T> {
 /// Per unit of the body, in J: kinetic energy; the stress work done on the material (elastic
 /// energy stored plus plastic dissipation); plastic dissipation alone; the stabilisation
 /// energy (a state function); viscous dissipation; kinetic energy removed by rigid walls; work
-/// of the external loads; work of the velocity constraints' reactions. [`Energies::balance`]
+/// of the external loads; work of the velocity constraints (their reactions, and the kinetic
+/// energy a prescribed velocity that changes puts in). [`Energies::balance`]
 /// is conserved by the exact dynamics.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Energies {
@@ -192,7 +193,8 @@ pub struct Energies {
     pub damping_dissipation: f64,
     /// Work of external loads.
     pub external_work: f64,
-    /// Work of constraint reactions.
+    /// Work of the constraints: their reactions, and ½ m (v₁² − v₀²) of each change of a
+    /// prescribed velocity.
     pub constraint_work: f64,
     /// Work of a coupled solver's forces ([`PdSolver::add_coupling_force`]; included in
     /// `external_work`).

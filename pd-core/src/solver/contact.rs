@@ -164,13 +164,29 @@ where
         }
     }
 
-    /// Reads what [`ContactState::save`] wrote (no model, no list: see
-    /// [`ContactState::restore`]).
-    pub(crate) fn load(input: &mut &[u8]) -> Result<Self, SnapshotError> {
+    /// Reads what [`ContactState::save`] wrote for `n` particles (no model, no list: see
+    /// [`ContactState::restore`]). Positions of another count, or a pair of `rest` naming a
+    /// particle ≥ n, are a mismatch, not a later out-of-range index.
+    pub(crate) fn load(input: &mut &[u8], n: usize) -> Result<Self, SnapshotError> {
         let x_built = Vec::<SVector<T, D>>::load(input)?;
+        if !x_built.is_empty() && x_built.len() != n {
+            return Err(SnapshotError::Mismatch {
+                expected: format!("0 or {n} positions of the contact list"),
+                found: x_built.len().to_string(),
+            });
+        }
         let (builds, ((min_distance, energy), eigenvalue_bound)) =
             <(u64, ((f64, f64), f64))>::load(input)?;
-        let rest = Vec::<(u64, T)>::load(input)?.into_iter().collect();
+        let rest: BTreeMap<u64, T> = Vec::<(u64, T)>::load(input)?.into_iter().collect();
+        if let Some(&k) = rest
+            .keys()
+            .find(|&&k| (k >> 32).max(k & 0xffff_ffff) >= n as u64)
+        {
+            return Err(SnapshotError::Mismatch {
+                expected: format!("contact pairs of particles below {n}"),
+                found: format!("the pair ({}, {})", k >> 32, k & 0xffff_ffff),
+            });
+        }
         Ok(Self {
             model: None,
             list: NeighborList::default(),
@@ -721,6 +737,20 @@ mod tests {
             (got / expected - 1.0).abs() < 1e-9,
             "{got} against {expected}"
         );
+    }
+
+    /// A checkpoint's contact state is read for the solver's particle count: a pair of `rest`
+    /// naming a particle beyond it (a corrupt file, or another scene's) is a mismatch naming
+    /// the pair, not a panic at the next force evaluation.
+    #[test]
+    fn a_saved_contact_pair_beyond_the_particles_does_not_load() {
+        let mut saved = ContactState::<f64, 2>::default();
+        saved.rest.insert(ContactState::<f64, 2>::key(5, 1), 0.5);
+        let mut bytes = Vec::new();
+        saved.save(&mut bytes);
+        assert!(ContactState::<f64, 2>::load(&mut bytes.as_slice(), 6).is_ok());
+        let err = ContactState::<f64, 2>::load(&mut bytes.as_slice(), 5).unwrap_err();
+        assert!(err.to_string().contains("the pair (1, 5)"), "{err}");
     }
 
     /// Two lone particles in contact are one spring between equal masses: ω² = 2 k/m exactly,

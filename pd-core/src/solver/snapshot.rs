@@ -171,7 +171,7 @@ where
                 }));
             }
         }
-        let contact = ContactState::load(input).map_err(err)?;
+        let contact = ContactState::load(input, self.n).map_err(err)?;
         let hourglass_force = same(input, "hourglass forces", self.hourglass_force.len());
         let hourglass_force = hourglass_force.map_err(err)?;
         // Everything read: commit.
