@@ -320,3 +320,40 @@ fn an_axis_probe_on_a_gas_body_is_refused_when_the_scene_loads() {
         "{shown}"
     );
 }
+
+/// The buried-charge scenes' material sweep (`merge = true`) sets one key of the sand per
+/// variant and keeps the rest as written, the crush curve included; the base case is the
+/// sand as written, which is how the buried-charge binary tells it from the variants.
+#[test]
+fn the_buried_charge_sand_variants_change_one_key_each() {
+    use pdsph_io::scene::model::{DruckerPragerMaterial, Material};
+    for file in [
+        "scenes/buried-charge.toml",
+        "scenes/buried-charge-compacting.toml",
+    ] {
+        let scene = Scene::load(&root().join(file)).unwrap();
+        let sand = |label: Option<&str>| -> DruckerPragerMaterial {
+            let case = scene
+                .case(label)
+                .unwrap_or_else(|| panic!("{file}: no case {label:?}"));
+            match case.scene.materials.get("sand") {
+                Some(Material::DruckerPrager(m)) => m.clone(),
+                other => panic!("{file}: the sand is {other:?}"),
+            }
+        };
+        let written = sand(None);
+        assert_eq!(sand(Some("dob8-paper-sand")), written, "{file}");
+        let mut expected = written.clone();
+        expected.cohesion = 10.0e3;
+        assert_eq!(sand(Some("dob3-default-c10kPa")), expected, "{file}");
+        for (label, phi) in [("dob3-fine-phi30", 0.5236), ("dob8-finest-phi40", 0.6981)] {
+            let mut expected = written.clone();
+            expected.friction_angle = phi;
+            assert_eq!(sand(Some(label)), expected, "{file} {label}");
+        }
+        assert_ne!(
+            written.friction_angle, 0.5236,
+            "{file}: the variant differs"
+        );
+    }
+}
