@@ -373,8 +373,8 @@ fn the_guard_stops_a_blow_up_with_step_field_and_a_last_frame() {
     assert_eq!(frames.len(), 1);
 }
 
-/// A block falling (at 10⁴ g) onto another, held fixed, with a fixed Δt that the solid allows but the contact
-/// springs, once the blocks meet, do not (`unstable_dt = "error"`): the run stops at the step
+/// A block falling (at 10⁴ g) onto another, held fixed, with a fixed Δt that the solid allows
+/// but the contact springs, once the blocks meet, do not (`unstable_dt = "error"`): the run stops at the step
 /// whose springs' critical step falls below Δt, with the error named and a last frame written.
 /// (One body of two boxes 0.5 m apart, beyond the horizon: no bond joins them.)
 #[test]
@@ -423,13 +423,32 @@ fields = ["velocity"]
         "{what}"
     );
     assert!(what.contains("last frame"), "{what}");
+    // "at step N, t = T s: …": the blocks met during the run, not at its start. The candidate
+    // pairs (within 1.5 r_c = 1.35 Δ = 0.135 m) appear once 0.365 m of the 0.5 m gap has
+    // closed, after √(2 × 0.365 / 10⁵) = 2.70 ms, and the pairs touch (r_c = 0.09 m) after
+    // √(2 × 0.41 / 10⁵) = 2.86 ms: the step is between (270–286 steps, ± 2 for the first
+    // half-step of the leapfrog and the search's skin).
+    let (step, time) = what
+        .strip_prefix("at step ")
+        .and_then(|r| r.split_once(", t = "))
+        .and_then(|(n, r)| {
+            Some((
+                n.parse::<u64>().ok()?,
+                r.split_once(" s:")?.0.parse::<f64>().ok()?,
+            ))
+        })
+        .unwrap_or_else(|| panic!("no step and time in {what}"));
+    assert!((268..=288).contains(&step), "{what}");
+    assert!((time / (step as f64 * 1e-5) - 1.0).abs() < 1e-9, "{what}");
     let frames = pdsph_io::vtk::read_pvd(dir.join("blowup.pvd")).unwrap();
     assert_eq!(frames.len(), 1);
-    // The blocks met during the run, not at its start: the candidate pairs (within 1.35 r_c)
-    // appear once 0.365 m of the 0.5 m gap has closed, after √(2 × 0.365 / 10⁵) = 2.7 ms
-    // (about 270 steps).
+    assert!(
+        (frames[0].0 / time - 1.0).abs() < 1e-9,
+        "last frame at {} s",
+        frames[0].0
+    );
     let series = pdsph_io::vtk::read_pvd(dir.join("frames.pvd")).unwrap();
-    assert!((2..=3).contains(&series.len()), "{} frames", series.len());
+    assert_eq!(series.len(), 2, "frames at steps 0 and 200");
 }
 
 #[test]
