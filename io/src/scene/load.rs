@@ -151,7 +151,10 @@ impl Scene {
                             axes[o.axis].key_span.start,
                         )),
                         message: msg,
-                        expected: Some("the dotted path of a key of the scene".into()),
+                        expected: Some(
+                            "the dotted path of a key of the scene (with merge = true, of a table)"
+                                .into(),
+                        ),
                     });
                     ok = false;
                 }
