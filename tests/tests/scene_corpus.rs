@@ -325,13 +325,15 @@ fn an_axis_probe_on_a_gas_body_is_refused_when_the_scene_loads() {
 /// variant and keeps the rest as written, the crush curve included; the base case is the
 /// sand as written, which is how the buried-charge binary tells it from the variants.
 #[test]
+// 0.5236: the scene's 30° as written there (four digits), not π/6.
+#[allow(clippy::approx_constant)]
 fn the_buried_charge_sand_variants_change_one_key_each() {
     use pdsph_io::scene::model::{DruckerPragerMaterial, Material};
     for file in [
         "scenes/buried-charge.toml",
         "scenes/buried-charge-compacting.toml",
     ] {
-        let scene = Scene::load(&root().join(file)).unwrap();
+        let scene = Scene::load(root().join(file)).unwrap();
         let sand = |label: Option<&str>| -> DruckerPragerMaterial {
             let case = scene
                 .case(label)
