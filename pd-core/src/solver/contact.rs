@@ -153,6 +153,11 @@ where
         ((a.min(b) as u64) << 32) | a.max(b) as u64
     }
 
+    /// The pair (smaller, larger) of a key of `rest`, the inverse of [`ContactState::key`].
+    fn pair(key: u64) -> (usize, usize) {
+        ((key >> 32) as usize, (key & 0xffff_ffff) as usize)
+    }
+
     /// Notes that the bond of `a` and `b` broke with its ends `r` apart: closer than r_c, the
     /// pair's contact distance becomes r (the smaller, if it broke before), so that bond
     /// loss under compression (erosion) creates no contact potential.
@@ -178,13 +183,14 @@ where
         let (builds, ((min_distance, energy), eigenvalue_bound)) =
             <(u64, ((f64, f64), f64))>::load(input)?;
         let rest: BTreeMap<u64, T> = Vec::<(u64, T)>::load(input)?.into_iter().collect();
-        if let Some(&k) = rest
+        if let Some((a, b)) = rest
             .keys()
-            .find(|&&k| (k >> 32).max(k & 0xffff_ffff) >= n as u64)
+            .map(|&k| Self::pair(k))
+            .find(|&(a, b)| a.max(b) >= n)
         {
             return Err(SnapshotError::Mismatch {
                 expected: format!("contact pairs of particles below {n}"),
-                found: format!("the pair ({}, {})", k >> 32, k & 0xffff_ffff),
+                found: format!("the pair ({a}, {b})"),
             });
         }
         Ok(Self {
@@ -542,7 +548,7 @@ where
         // the full r_c from now on, like any pair that never shared a bond: its entry goes.
         // No jump in the potential, which is zero at r ≥ r_c by either contact distance.
         self.contact.rest.retain(|&key, _| {
-            let (a, b) = ((key >> 32) as usize, (key & 0xffff_ffff) as usize);
+            let (a, b) = ContactState::<T, D>::pair(key);
             (x[a] - x[b]).norm() < c.radius
         });
         self.contact.scratch = (x, forces, stats, stiffness);
