@@ -30,6 +30,24 @@ pub fn avx2_available() -> bool {
     false
 }
 
+/// Whether AVX-512 builds may be used: [`avx2_available`], AVX-512 F and VL detected at run
+/// time, and not switched off by `PDSPH_NO_AVX512=1` (which leaves the AVX2 builds on, so that
+/// one binary compares the two). An AVX-512 build gives bitwise the results of the AVX2 and the
+/// portable builds beside it.
+pub fn avx512_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        static OFF: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+        let off =
+            *OFF.get_or_init(|| std::env::var_os("PDSPH_NO_AVX512").is_some_and(|v| v == "1"));
+        !off && avx2_available()
+            && std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
 /// Whether the scalar `T` is f64 and the dimension 3: the case the AVX2 builds cover.
 pub fn is_f64x3<T: 'static, const D: usize>() -> bool {
     D == 3 && TypeId::of::<T>() == TypeId::of::<f64>()

@@ -240,6 +240,60 @@ pub(crate) mod avx2 {
     }
 }
 
+/// The eight-lane forms of the cubic spline for the AVX-512 pair loops, operation for operation
+/// the four-lane ones above (and so the scalar `dw_dr_over_r_fast` and `w(q, 1)`), with masks
+/// for the pieces.
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx512 {
+    use std::arch::x86_64::*;
+
+    /// [`CubicSpline`](super::CubicSpline)'s `dw_dr_over_r_fast` in 3D for eight pairs.
+    #[inline]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    pub fn cubic_spline_dw_dr_over_r(r: __m512d, inv_r: __m512d, inv_h: __m512d) -> __m512d {
+        let c = _mm512_set1_pd;
+        let q = _mm512_mul_pd(r, inv_h);
+        let inv_h3 = _mm512_mul_pd(_mm512_mul_pd(inv_h, inv_h), inv_h);
+        let s = _mm512_mul_pd(_mm512_mul_pd(c(1.0 / core::f64::consts::PI), inv_h3), inv_h);
+        let inner = _mm512_mul_pd(
+            _mm512_mul_pd(s, inv_h),
+            _mm512_add_pd(c(-3.0), _mm512_mul_pd(c(2.25), q)),
+        );
+        let t = _mm512_sub_pd(c(2.0), q);
+        let outer = _mm512_mul_pd(
+            _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(s, c(-0.75)), t), t),
+            inv_r,
+        );
+        pieces(q, inner, outer)
+    }
+
+    /// [`CubicSpline`](super::CubicSpline)'s `w(q, 1)` in 3D for eight values of q.
+    #[inline]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    pub fn cubic_spline_w_unit(q: __m512d) -> __m512d {
+        let c = _mm512_set1_pd;
+        let s = c(1.0 / core::f64::consts::PI);
+        let q2 = _mm512_mul_pd(_mm512_mul_pd(c(1.5), q), q);
+        let q3 = _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(c(0.75), q), q), q);
+        let inner = _mm512_mul_pd(s, _mm512_add_pd(_mm512_sub_pd(c(1.0), q2), q3));
+        let t = _mm512_sub_pd(c(2.0), q);
+        let outer = _mm512_mul_pd(
+            _mm512_mul_pd(_mm512_mul_pd(_mm512_mul_pd(s, c(0.25)), t), t),
+            t,
+        );
+        pieces(q, inner, outer)
+    }
+
+    /// q < 1: `inner`; 1 ≤ q < 2: `outer`; else (NaN included) +0.
+    #[inline]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    fn pieces(q: __m512d, inner: __m512d, outer: __m512d) -> __m512d {
+        let near = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(q, _mm512_set1_pd(1.0));
+        let within = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(q, _mm512_set1_pd(2.0));
+        _mm512_mask_blend_pd(near, _mm512_maskz_mov_pd(within, outer), inner)
+    }
+}
+
 /// The Wendland C2 kernel (Wendland 1995; Dehnen & Aly 2012), support 2h.
 ///
 /// With s = q/2: in 2D and 3D W = σ_D/h^D (1 − s)⁴ (1 + 4s), σ_2 = 7/(4π), σ_3 = 21/(16π); in
@@ -520,6 +574,56 @@ mod tests {
                         scalar.to_bits(),
                         "w, r = {}, h = {h}",
                         r4[i]
+                    );
+                }
+            }
+        }
+    }
+
+    /// The eight-lane forms against the scalar ones, bit for bit, on the values of the four-lane
+    /// test.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_eight_lane_cubic_spline_equals_the_scalar_one() {
+        use std::arch::x86_64::*;
+        if !neighbors::simd::avx512_available() {
+            eprintln!("no AVX-512 on this machine (or PDSPH_NO_AVX512=1): not compared");
+            return;
+        }
+        let k = CubicSpline;
+        let mut r: Vec<f64> = (0..=250).map(|i| i as f64 * 0.01 * 0.37).collect();
+        r.extend([0.37, 0.74, 0.7400000000000001, f64::NAN, 1e300]);
+        for h in [0.37, 1e-3, 2.5] {
+            let inv_h = 1.0 / h;
+            let r: Vec<f64> = r.iter().map(|r| r * h / 0.37).collect();
+            for c in r.chunks(8) {
+                let r8: [f64; 8] = std::array::from_fn(|i| c.get(i).copied().unwrap_or(0.0));
+                let inv_r8 = r8.map(|r| 1.0 / r);
+                let (mut dw, mut w) = ([0.0; 8], [0.0; 8]);
+                // SAFETY: AVX-512 F and VL are present (checked above); eight f64 in and out.
+                unsafe {
+                    let r = _mm512_loadu_pd(r8.as_ptr());
+                    let inv_h8 = _mm512_set1_pd(inv_h);
+                    let v = avx512::cubic_spline_dw_dr_over_r(
+                        r,
+                        _mm512_loadu_pd(inv_r8.as_ptr()),
+                        inv_h8,
+                    );
+                    _mm512_storeu_pd(dw.as_mut_ptr(), v);
+                    let v = avx512::cubic_spline_w_unit(_mm512_mul_pd(r, inv_h8));
+                    _mm512_storeu_pd(w.as_mut_ptr(), v);
+                }
+                for i in 0..8 {
+                    let scalar = <CubicSpline as Kernel<f64, 3>>::dw_dr_over_r_fast(
+                        &k, r8[i], inv_r8[i], inv_h,
+                    );
+                    assert_eq!(dw[i].to_bits(), scalar.to_bits(), "r = {}, h = {h}", r8[i]);
+                    let scalar = <CubicSpline as Kernel<f64, 3>>::w(&k, r8[i] * inv_h, 1.0);
+                    assert_eq!(
+                        w[i].to_bits(),
+                        scalar.to_bits(),
+                        "w, r = {}, h = {h}",
+                        r8[i]
                     );
                 }
             }

@@ -63,6 +63,8 @@ mod burn;
 mod pairs;
 #[cfg(target_arch = "x86_64")]
 mod simd;
+#[cfg(target_arch = "x86_64")]
+mod simd512;
 mod snapshot;
 
 pub use boundary::Boundary;
@@ -1527,6 +1529,10 @@ impl<T: Real, const D: usize, K: Kernel<T, D>> RateContext<'_, T, D, K> {
         a: usize,
     ) -> Rate<T, D> {
         #[cfg(target_arch = "x86_64")]
+        if let Some(r) = simd512::rates_f64x3::<T, D, K, CORR, VARH, VISC, VOL>(self, within, a) {
+            return r;
+        }
+        #[cfg(target_arch = "x86_64")]
         if let Some(r) = simd::rates_f64x3::<T, D, K, CORR, VARH, VISC, VOL>(self, within, a) {
             return r;
         }
@@ -1693,6 +1699,10 @@ fn moment_dispatch<T: Real, const D: usize, K: Kernel<T, D>>(
     a: usize,
 ) -> SMatrix<T, D, D> {
     #[cfg(target_arch = "x86_64")]
+    if let Some(m) = simd512::moment_f64x3::<T, D, K>(nb, within, a) {
+        return m;
+    }
+    #[cfg(target_arch = "x86_64")]
     if let Some(m) = simd::moment_f64x3(kernel, nb, within, a) {
         return m;
     }
@@ -1730,6 +1740,10 @@ fn within_reach_dispatch<T: Real, const D: usize, const VARH: bool>(
     a: usize,
     out: &mut [u32],
 ) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(m) = simd512::within_reach_f64x3::<T, D, VARH>(nb, row, a, out) {
+        return m;
+    }
     #[cfg(target_arch = "x86_64")]
     if let Some(m) = simd::within_reach_f64x3::<T, D, VARH>(nb, row, a, out) {
         return m;

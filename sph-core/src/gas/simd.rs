@@ -421,7 +421,7 @@ fn rates_avx2<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: b
 #[cfg(test)]
 mod tests {
     use super::super::{Boundary, GasConfig, GasParticles, GasSolver, moment, within_reach};
-    use super::super::{Rate, RateContext};
+    use super::super::{Rate, RateContext, simd512};
     use super::*;
     use crate::IdealGas;
     use nalgebra::Vector3;
@@ -460,12 +460,24 @@ mod tests {
         GasSolver::new(CubicSpline, IdealGas::new(1.4).unwrap(), g, cfg).unwrap()
     }
 
+    /// Whether the AVX-512 builds are compared too (said once per test where they are not).
+    fn avx512() -> bool {
+        let on = neighbors::simd::avx512_available();
+        if !on {
+            eprintln!("no AVX-512 on this machine (or PDSPH_NO_AVX512=1): AVX2 only compared");
+        }
+        on
+    }
+
+    /// M of every particle from the three builds (portable, AVX2, AVX-512 where present), bit
+    /// for bit, free and periodic.
     #[test]
     fn the_avx2_moment_equals_the_portable_one() {
         if !std::arch::is_x86_feature_detected!("avx2") {
             eprintln!("no AVX2 on this machine: only the portable build runs");
             return;
         }
+        let avx512 = avx512();
         for periodic in [false, true] {
             let s = gas(periodic);
             let (mut skipped, mut entries) = (0, 0);
@@ -482,6 +494,11 @@ mod tests {
                     bits(&fast),
                     "particle {a}, periodic {periodic}"
                 );
+                if avx512 {
+                    // SAFETY: AVX-512 F and VL are present (`avx512_available`).
+                    let wide = unsafe { simd512::moment_avx512(&s.nb, within, a) };
+                    assert_eq!(bits(&portable), bits(&wide), "AVX-512: particle {a}");
+                }
                 skipped += within
                     .iter()
                     .filter(|&&j| (s.nb[a].x - s.nb[j as usize].x).norm_squared() >= s.nb[a].s2)
@@ -493,7 +510,7 @@ mod tests {
         }
     }
 
-    /// The entries within reach from both builds, for both reach rules, free and periodic: the
+    /// The entries within reach from the three builds (AVX-512 where present), for both reach rules, free and periodic: the
     /// same entries in the same order, and both sides of the test met.
     #[test]
     fn the_avx2_compaction_equals_the_portable_one() {
@@ -501,7 +518,10 @@ mod tests {
             eprintln!("no AVX2 on this machine: only the portable build runs");
             return;
         }
-        fn compare<const VARH: bool>(s: &GasSolver<f64, 3, CubicSpline, IdealGas<f64>>) {
+        fn compare<const VARH: bool>(
+            s: &GasSolver<f64, 3, CubicSpline, IdealGas<f64>>,
+            avx512: bool,
+        ) {
             let (mut kept, mut total) = (0, 0);
             for a in 0..s.state.len() {
                 let row = s.pairs.neighbors(a);
@@ -510,19 +530,26 @@ mod tests {
                 // SAFETY: AVX2 is present (checked by the caller).
                 let k = unsafe { within_reach_avx2::<VARH>(&s.nb, row, a, &mut f) };
                 assert_eq!(p[..m], f[..k], "particle {a}, varying h {VARH}");
+                if avx512 {
+                    let mut w = vec![0; row.len()];
+                    // SAFETY: AVX-512 F and VL are present (checked by the caller).
+                    let k = unsafe { simd512::within_reach_avx512::<VARH>(&s.nb, row, a, &mut w) };
+                    assert_eq!(p[..m], w[..k], "AVX-512: particle {a}, varying h {VARH}");
+                }
                 kept += m;
                 total += row.len();
             }
             assert!(kept > 0 && kept < total, "{kept} of {total}");
         }
+        let avx512 = avx512();
         for periodic in [false, true] {
             let s = gas(periodic);
-            compare::<false>(&s);
-            compare::<true>(&s);
+            compare::<false>(&s, avx512);
+            compare::<true>(&s, avx512);
         }
     }
 
-    /// Every particle's rates from both builds, bit for bit, for every combination of the
+    /// Every particle's rates from the three builds (AVX-512 where present), bit for bit, for every combination of the
     /// pass's switches (corrected gradients, varying smoothing lengths, viscosity, volume
     /// form) with the density floor on and off, free and periodic (ghost entries).
     #[test]
@@ -535,6 +562,7 @@ mod tests {
             ctx: &RateContext<'_, f64, 3, CubicSpline>,
             rows: &super::super::pairs::Pairs,
             n: usize,
+            avx512: bool,
         ) -> usize {
             let bits = |r: &Rate<f64, 3>| {
                 [
@@ -565,6 +593,18 @@ mod tests {
                      volume form {VOL}, floor {}",
                     ctx.floor
                 );
+                if avx512 {
+                    // SAFETY: AVX-512 F and VL are present (checked by the caller).
+                    let wide =
+                        unsafe { simd512::rates_avx512::<CORR, VARH, VISC, VOL>(ctx, within, a) };
+                    assert_eq!(
+                        bits(&portable),
+                        bits(&wide),
+                        "AVX-512: particle {a}, corrected {CORR}, varying h {VARH}, \
+                         viscosity {VISC}, volume form {VOL}, floor {}",
+                        ctx.floor
+                    );
+                }
                 let na = &ctx.nb[a];
                 viscous += within
                     .iter()
@@ -576,6 +616,7 @@ mod tests {
             }
             viscous
         }
+        let avx512 = avx512();
         for periodic in [false, true] {
             let s = gas(periodic);
             let n = s.state.len();
@@ -597,7 +638,7 @@ mod tests {
                 macro_rules! all {
                     ($($c:literal $h:literal $v:literal $w:literal),*) => {
                         $(
-                            let viscous = compare::<$c, $h, $v, $w>(&ctx, &s.pairs, n);
+                            let viscous = compare::<$c, $h, $v, $w>(&ctx, &s.pairs, n, avx512);
                             // Both sides of the viscosity's skip were compared.
                             let all = s.pairs.total();
                             assert!(viscous > all / 4 && viscous < all * 3 / 4, "{viscous}");
