@@ -33,7 +33,7 @@ pub fn avx2_available() -> bool {
 /// Whether AVX-512 builds may be used: [`avx2_available`], AVX-512 F and VL detected at run
 /// time, and not switched off by `PDSPH_NO_AVX512=1` (which leaves the AVX2 builds on, so that
 /// one binary compares the two). An AVX-512 build gives bitwise the results of the AVX2 and the
-/// portable builds beside it.
+/// portable builds beside it (a NaN's sign bit aside, which the AVX2 builds' masking may flip).
 pub fn avx512_available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
@@ -48,7 +48,7 @@ pub fn avx512_available() -> bool {
     false
 }
 
-/// Whether the scalar `T` is f64 and the dimension 3: the case the AVX2 builds cover.
+/// Whether the scalar `T` is f64 and the dimension 3: the case the SIMD builds cover.
 pub fn is_f64x3<T: 'static, const D: usize>() -> bool {
     D == 3 && TypeId::of::<T>() == TypeId::of::<f64>()
 }

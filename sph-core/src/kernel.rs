@@ -587,7 +587,7 @@ mod tests {
     fn the_eight_lane_cubic_spline_equals_the_scalar_one() {
         use std::arch::x86_64::*;
         if !neighbors::simd::avx512_available() {
-            eprintln!("no AVX-512 on this machine (or PDSPH_NO_AVX512=1): not compared");
+            eprintln!("no AVX-512 on this machine (or PDSPH_NO_AVX512/NO_SIMD=1): not compared");
             return;
         }
         let k = CubicSpline;

@@ -54,9 +54,11 @@
 //! Everything is parallel over particles with rayon, gather-style (each particle sums its own
 //! row in a fixed order: by entry position, see `moment`): results are bitwise identical for
 //! any number of threads. For f64 in 3D with the cubic spline on x86-64 with AVX2 (detected at
-//! run time; `PDSPH_NO_SIMD=1` switches it off) the two pair loops, of the correction matrices
-//! and of the rates, run an explicit four-lane build that does the same IEEE operations in the
-//! same order, so its results are bitwise those of the portable build (module `simd`).
+//! run time; `PDSPH_NO_SIMD=1` switches it off) the pair loops — the compaction to the entries
+//! within reach, the correction matrices and the rates — run an explicit four-lane build that
+//! does the same IEEE operations in the same order, so its results are bitwise those of the
+//! portable build (module `simd`); with AVX-512 F and VL an eight-lane build of the same
+//! operations runs instead (module `simd512`; `PDSPH_NO_AVX512=1` switches it off).
 
 mod boundary;
 mod burn;
@@ -1521,7 +1523,8 @@ impl<T: Real, const D: usize> core::ops::Add for RateSums<T, D> {
 }
 
 impl<T: Real, const D: usize, K: Kernel<T, D>> RateContext<'_, T, D, K> {
-    /// Particle `a`'s rates by the AVX2 build where it applies, else by the portable one.
+    /// Particle `a`'s rates by the AVX-512 or the AVX2 build where one applies, else by the
+    /// portable one.
     #[inline(always)]
     fn rates_dispatch<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
         &self,
@@ -1690,7 +1693,7 @@ fn mat_vec<T: Real, const D: usize>(m: &SMatrix<T, D, D>, x: &SVector<T, D>) -> 
     })
 }
 
-/// `moment` by the AVX2 build where it applies, else by the portable one.
+/// `moment` by the AVX-512 or the AVX2 build where one applies, else by the portable one.
 #[inline(always)]
 fn moment_dispatch<T: Real, const D: usize, K: Kernel<T, D>>(
     kernel: &K,
@@ -1714,7 +1717,8 @@ fn moment_dispatch<T: Real, const D: usize, K: Kernel<T, D>>(
 /// zero): the portable build. Like every sum of the pair loops it is taken by position: the
 /// c-th entry within reach into part c mod 4, and the four parts added at the end
 /// ([`sum_parts`]). The AVX2 builds hold the parts as the four lanes of their registers, one
-/// entry per lane, so both builds are bitwise equal; and since only entries within reach
+/// entry per lane (the AVX-512 builds add a group's two halves of four lanes in turn), so the
+/// builds are bitwise equal; and since only entries within reach
 /// count, the sums do not depend on the Verlet skin (the entries beyond both supports).
 fn moment<T: Real, const D: usize, K: Kernel<T, D>>(
     kernel: &K,
@@ -1732,7 +1736,8 @@ fn moment<T: Real, const D: usize, K: Kernel<T, D>>(
     sum_parts(parts)
 }
 
-/// [`within_reach`] by the AVX2 build where it applies, else by the portable one.
+/// [`within_reach`] by the AVX-512 or the AVX2 build where one applies, else by the portable
+/// one.
 #[inline(always)]
 fn within_reach_dispatch<T: Real, const D: usize, const VARH: bool>(
     nb: &[Nb<T, D>],

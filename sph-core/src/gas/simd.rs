@@ -464,7 +464,10 @@ mod tests {
     fn avx512() -> bool {
         let on = neighbors::simd::avx512_available();
         if !on {
-            eprintln!("no AVX-512 on this machine (or PDSPH_NO_AVX512=1): AVX2 only compared");
+            eprintln!(
+                "no AVX-512 on this machine (or PDSPH_NO_AVX512=1 or PDSPH_NO_SIMD=1): the \
+                 AVX-512 builds not compared"
+            );
         }
         on
     }
