@@ -82,10 +82,10 @@ fn lanes(v: __m256d) -> [f64; 4] {
     out
 }
 
-/// ((l₀ + l₁) + l₂) + l₃ of a register's lanes (parts 0–3 of a sum).
+/// ((l₀ + l₁) + l₂) + l₃ of a register's lanes (parts 0–3 of a sum; the AVX-512 builds' too).
 #[inline]
 #[target_feature(enable = "avx2")]
-fn lane_sum(v: __m256d) -> f64 {
+pub(super) fn lane_sum(v: __m256d) -> f64 {
     let l = lanes(v);
     ((l[0] + l[1]) + l[2]) + l[3]
 }
@@ -141,12 +141,8 @@ fn within_reach_avx2<const VARH: bool>(
             m += ((bits >> k) & 1) as usize;
         }
     }
-    for &j in &row[grouped..] {
-        let b = &nb[j as usize];
-        let reach2 = na.reach2::<VARH>(b);
-        within[m] = j;
-        m += usize::from(!(super::norm2(&(na.x - b.x)) >= reach2));
-    }
+    // The last, short group by the portable build (the same test, the same order).
+    m += within_reach::<f64, 3, VARH>(nb, &row[grouped..], a, &mut within[m..]);
     debug_assert!({
         let mut portable = vec![0; row.len()];
         let k = within_reach::<f64, 3, VARH>(nb, row, a, &mut portable);

@@ -12,6 +12,7 @@
 //! add or subtract of AVX-512 VL, which leaves the accumulator's lane as it was — as the AVX2
 //! build's subtraction of a term masked to +0 does.
 
+use super::simd::lane_sum;
 use super::{Nb, Rate, RateContext, RateSums, within_reach};
 use crate::CubicSpline;
 use crate::kernel::avx512::{cubic_spline_dw_dr_over_r, cubic_spline_w_unit};
@@ -191,16 +192,6 @@ fn sub_where(acc: __m256d, t: __m512d, m: __mmask8) -> __m256d {
     _mm256_mask_sub_pd(acc, m >> 4, acc, _mm512_extractf64x4_pd::<1>(t))
 }
 
-/// ((l₀ + l₁) + l₂) + l₃ of a register's lanes (parts 0–3 of a sum).
-#[inline]
-#[target_feature(enable = "avx2,avx512f,avx512vl")]
-fn lane_sum(v: __m256d) -> f64 {
-    let mut l = [0.0; 4];
-    // SAFETY: four f64 into a four-f64 array.
-    unsafe { _mm256_storeu_pd(l.as_mut_ptr(), v) };
-    ((l[0] + l[1]) + l[2]) + l[3]
-}
-
 /// −x, exactly (the sign bit flipped).
 #[inline]
 #[target_feature(enable = "avx2,avx512f,avx512vl")]
@@ -274,12 +265,8 @@ pub(super) fn within_reach_avx512<const VARH: bool>(
         }
         m += keep.count_ones() as usize;
     }
-    for &j in &row[grouped..] {
-        let b = &nb[j as usize];
-        let reach2 = na.reach2::<VARH>(b);
-        within[m] = j;
-        m += usize::from(!(super::norm2(&(na.x - b.x)) >= reach2));
-    }
+    // The last, short group by the portable build (the same test, the same order).
+    m += within_reach::<f64, 3, VARH>(nb, &row[grouped..], a, &mut within[m..]);
     debug_assert!({
         let mut portable = vec![0; row.len()];
         let k = within_reach::<f64, 3, VARH>(nb, row, a, &mut portable);
