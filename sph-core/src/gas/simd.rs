@@ -184,6 +184,20 @@ fn moment_avx2(nb: &[Nb<f64, 3>], within: &[u32], a: usize) -> Matrix3<f64> {
     Matrix3::from_fn(|i, k| lane_sum(acc[i.min(k)][i.max(k)]))
 }
 
+impl<'a, T: Real, const D: usize, K: 'static> RateContext<'a, T, D, K> {
+    /// This context as the f64, 3D, cubic-spline one it is, if it is (else `None`): the one
+    /// cast the AVX2 and AVX-512 builds of the rates share.
+    #[inline(always)]
+    pub(super) fn as_f64x3(&self) -> Option<&RateContext<'a, f64, 3, CubicSpline>> {
+        if !(is_f64x3::<T, D>() && TypeId::of::<K>() == TypeId::of::<CubicSpline>()) {
+            return None;
+        }
+        // SAFETY: T is f64, D is 3 and K is CubicSpline (checked above), so the two types are
+        // one and the same.
+        Some(unsafe { &*(self as *const Self as *const RateContext<'a, f64, 3, CubicSpline>) })
+    }
+}
+
 /// `RateContext::rates` by the AVX2 build, when it applies (else `None`).
 #[inline(always)]
 pub(super) fn rates_f64x3<
@@ -202,11 +216,7 @@ pub(super) fn rates_f64x3<
     if !applies::<T, D, K>() {
         return None;
     }
-    // SAFETY: T is f64, D is 3 and K is CubicSpline (`applies`), so the two types are one and
-    // the same.
-    let ctx = unsafe {
-        &*(ctx as *const RateContext<'_, T, D, K> as *const RateContext<'_, f64, 3, CubicSpline>)
-    };
+    let ctx = ctx.as_f64x3()?;
     // SAFETY: AVX2 is present (`avx2_available` checked it at run time).
     let r = unsafe { rates_avx2::<CORR, VARH, VISC, VOL>(ctx, within, a) };
     same::<Rate<f64, 3>, Rate<T, D>>(&r).copied()

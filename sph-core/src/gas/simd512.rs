@@ -78,11 +78,7 @@ pub(super) fn rates_f64x3<
     if !applies::<T, D, K>() {
         return None;
     }
-    // SAFETY: T is f64, D is 3 and K is CubicSpline (`applies`), so the two types are one and
-    // the same.
-    let ctx = unsafe {
-        &*(ctx as *const RateContext<'_, T, D, K> as *const RateContext<'_, f64, 3, CubicSpline>)
-    };
+    let ctx = ctx.as_f64x3()?;
     // SAFETY: AVX-512 F and VL are present (`avx512_available` checked them at run time).
     let r = unsafe { rates_avx512::<CORR, VARH, VISC, VOL>(ctx, within, a) };
     same::<Rate<f64, 3>, Rate<T, D>>(&r).copied()
