@@ -1,5 +1,6 @@
 //! Neighbour-list construction in 3D at about 120 neighbours per particle (radius 3.015 Δ on a
-//! cubic lattice), cell list against kd-tree, and the effect of spatial reordering on a
+//! cubic lattice), the cell list's block scan (the default) against its per-query scan and the
+//! kd-tree, and the effect of spatial reordering on a
 //! bond-loop sweep. Run with `cargo bench -p neighbors --bench neighbor_build`; the figures are
 //! recorded in docs/benchmarks.md.
 
@@ -87,7 +88,8 @@ fn build(c: &mut Criterion) {
             b.iter(|| tree.find_into(p, r, SearchMode::Gather, &mut list).unwrap())
         });
         if side == 46 {
-            for k in [1, 3] {
+            // The per-query scan (the default's block scan set aside), cells of r / k.
+            for k in [1, 2, 3] {
                 let mut cells_k = CellList::with_cells_per_radius(k);
                 g.bench_with_input(
                     BenchmarkId::new(format!("cell-list-{k}-per-radius"), n),

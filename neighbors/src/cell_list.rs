@@ -4,6 +4,32 @@ use crate::search::{ListBuilder, Predicate, dist2, validate};
 use crate::{Dim, DimOps, NeighborError, NeighborList, NeighborSearch, Radius, Real, SearchMode};
 use nalgebra::SVector;
 
+mod blocks;
+
+/// Particles per work unit of the block scan (whole cells: a unit ends at the first cell
+/// boundary past this many).
+const UNIT: usize = 1024;
+
+/// The destination of the block scan's rows, written by the work units in parallel.
+#[derive(Clone, Copy)]
+struct SharedSlots(*mut u32);
+
+// SAFETY: the units write disjoint ranges (see `CellList::block_scan`).
+unsafe impl Send for SharedSlots {}
+unsafe impl Sync for SharedSlots {}
+
+impl SharedSlots {
+    /// Copies `row` to slots `at .. at + row.len()`.
+    ///
+    /// # Safety
+    /// The slots lie in the allocation, and no other thread touches them meanwhile.
+    #[inline]
+    unsafe fn write(self, at: usize, row: &[u32]) {
+        // SAFETY: the caller's contract.
+        unsafe { core::ptr::copy_nonoverlapping(row.as_ptr(), self.0.add(at), row.len()) };
+    }
+}
+
 /// Uniform grid of cells of side `r_max / k` across the last axis and `r_max / 2k` along it.
 ///
 /// Particles are bucketed by cell (a counting sort when the grid is dense, a sort of cell keys
@@ -14,9 +40,23 @@ use nalgebra::SVector;
 /// each candidate with the exact predicate shared by all searches. Thin cells along the row
 /// cut the run close to the sphere at little cost (one row is one contiguous range).
 ///
-/// `k = 2` is the default; the benchmark `neighbor_build` compares 1, 2 and 3.
+/// That per-query scan serves gather rows with a radius per particle, grids too sparse to index
+/// densely, and every search of [`with_cells_per_radius`](Self::with_cells_per_radius). The
+/// default ([`new`](Self::new)) answers the searches whose query radius is the same for all
+/// particles — one radius, or the symmetric search — by the *block scan* instead: cells at
+/// least as wide as the radius on every axis, so that a particle's neighbours lie in the 3^D
+/// cells around its own; the particles of those cells are gathered once per cell, sorted by
+/// index once, and every particle of the cell tests them all in that order (eight or sixteen at
+/// a time by an AVX-512 build where the CPU has it), so its row comes out ascending without a
+/// sort of its own. Both scans give the list every search gives.
+///
+/// `k = 2` is the per-query default; the benchmark `neighbor_build` compares the block scan
+/// and the per-query scan with 1, 2 and 3.
 #[derive(Clone, Debug)]
 pub struct CellList<T: Real, const D: usize> {
+    blocks: bool,
+    units: Vec<blocks::Unit<T>>,
+    unit_cells: Vec<usize>,
     cells_per_radius: usize,
     last_axis_cells_per_radius: usize,
     builder: ListBuilder,
@@ -34,7 +74,10 @@ pub struct CellList<T: Real, const D: usize> {
 
 impl<T: Real, const D: usize> Default for CellList<T, D> {
     fn default() -> Self {
-        Self::with_cells_per_radius(2)
+        Self {
+            blocks: true,
+            ..Self::with_cells_per_radius(2)
+        }
     }
 }
 
@@ -51,17 +94,27 @@ struct Grid<const D: usize> {
     total: u64,
 }
 
+/// The points' bounding box, in f64.
+fn bounds<T: Real, const D: usize>(points: &[SVector<T, D>]) -> ([f64; D], [f64; D]) {
+    let mut lo = [f64::INFINITY; D];
+    let mut hi = [f64::NEG_INFINITY; D];
+    for p in points {
+        for k in 0..D {
+            let v = p[k].to_f64();
+            lo[k] = lo[k].min(v);
+            hi[k] = hi[k].max(v);
+        }
+    }
+    (lo, hi)
+}
+
 impl<const D: usize> Grid<D> {
     fn new<T: Real>(points: &[SVector<T, D>], cell: [f64; D]) -> Result<Self, NeighborError> {
-        let mut lo = [f64::INFINITY; D];
-        let mut hi = [f64::NEG_INFINITY; D];
-        for p in points {
-            for k in 0..D {
-                let v = p[k].to_f64();
-                lo[k] = lo[k].min(v);
-                hi[k] = hi[k].max(v);
-            }
-        }
+        let (lo, hi) = bounds(points);
+        Self::from_bounds(lo, hi, cell)
+    }
+
+    fn from_bounds(lo: [f64; D], hi: [f64; D], cell: [f64; D]) -> Result<Self, NeighborError> {
         let mut cell = cell;
         loop {
             let cells: Vec<f64> = (0..D)
@@ -94,6 +147,12 @@ impl<const D: usize> Grid<D> {
                 });
             }
         }
+    }
+
+    /// Whether `n` particles are bucketed with an index of every cell (else of the occupied
+    /// cells only, sorted).
+    fn indexes_densely(&self, n: usize) -> bool {
+        self.total <= (2 * n as u64 + 1024).min(u32::MAX as u64 - 1)
     }
 
     #[inline(always)]
@@ -154,15 +213,19 @@ impl<const D: usize> Grid<D> {
 }
 
 impl<T: Real, const D: usize> CellList<T, D> {
-    /// A cell list with cells of half the largest radius.
+    /// The default cell list: the block scan where it applies, else the per-query scan with
+    /// cells of half the largest radius (see the type's documentation).
     pub fn new() -> Self {
         Self::default()
     }
 
-    /// A cell list with cells of side `r_max / cells_per_radius` (at least 1) across the rows and
-    /// half that along them.
+    /// A cell list that always scans per query, with cells of side `r_max / cells_per_radius`
+    /// (at least 1) across the rows and half that along them.
     pub fn with_cells_per_radius(cells_per_radius: usize) -> Self {
         Self {
+            blocks: false,
+            units: Vec::new(),
+            unit_cells: Vec::new(),
             cells_per_radius: cells_per_radius.max(1),
             last_axis_cells_per_radius: 2 * cells_per_radius.max(1),
             builder: ListBuilder::default(),
@@ -195,6 +258,114 @@ impl<T: Real, const D: usize> CellList<T, D> {
             .expect("the bucket order is a permutation"))
     }
 
+    /// The rows of the first `rows` points by the block scan, after `bucket` on a dense grid of
+    /// cells at least as wide as every query radius.
+    fn block_scan(
+        &mut self,
+        points: &[SVector<T, D>],
+        grid: &Grid<D>,
+        uniform: Option<T>,
+        radii: &[T],
+        rows: usize,
+        out: &mut NeighborList,
+    ) {
+        let cells = grid.total as usize;
+        let start = &self.dense_start;
+        // Work units of whole cells, fixed by the data alone (not by the number of threads).
+        self.unit_cells.clear();
+        self.unit_cells.push(0);
+        let mut next = UNIT;
+        for c in 0..cells {
+            if start[c + 1] as usize >= next {
+                self.unit_cells.push(c + 1);
+                next = start[c + 1] as usize + UNIT;
+            }
+        }
+        if *self.unit_cells.last().expect("one boundary") != cells {
+            self.unit_cells.push(cells);
+        }
+        let n_units = self.unit_cells.len() - 1;
+        self.units.resize_with(n_units, Default::default);
+        let shared = blocks::Shared {
+            grid,
+            points,
+            order: &self.order,
+            sorted: &self.sorted,
+            start,
+            rows,
+            uniform,
+            radii,
+        };
+        let bounds = &self.unit_cells;
+        let fill = |(u, unit): (usize, &mut blocks::Unit<T>)| {
+            shared.fill(unit, bounds[u]..bounds[u + 1]);
+        };
+        #[cfg(feature = "parallel")]
+        {
+            use rayon::prelude::*;
+            self.units[..n_units]
+                .par_iter_mut()
+                .enumerate()
+                .for_each(fill);
+        }
+        #[cfg(not(feature = "parallel"))]
+        self.units[..n_units].iter_mut().enumerate().for_each(fill);
+
+        // The rows were made in cell order; the list holds them in index order.
+        let rows = rows.min(points.len());
+        let order = &self.order;
+        let units = &self.units[..n_units];
+        let cell_ordered = || {
+            units
+                .iter()
+                .flat_map(|u| u.counts.iter())
+                .zip(order)
+                .map(|(&count, &i)| (i as usize, count as usize))
+        };
+        out.offsets.clear();
+        out.offsets.resize(rows + 1, 0);
+        for (i, count) in cell_ordered() {
+            if i < rows {
+                out.offsets[i + 1] = count;
+            }
+        }
+        for i in 0..rows {
+            out.offsets[i + 1] += out.offsets[i];
+        }
+        let total = out.offsets[rows];
+        out.indices.clear();
+        out.indices.reserve(total);
+        let dest = SharedSlots(out.indices.as_mut_ptr());
+        let offsets = &out.offsets;
+        let unit_cells = &self.unit_cells;
+        let copy = |(u, unit): (usize, &blocks::Unit<T>)| {
+            let first = start[unit_cells[u]] as usize;
+            let mut at = 0;
+            for (&count, &i) in unit.counts.iter().zip(&order[first..]) {
+                let count = count as usize;
+                if count > 0 {
+                    let row = &unit.indices[at..at + count];
+                    debug_assert_eq!(offsets[i as usize] + count, offsets[i as usize + 1]);
+                    // SAFETY: each particle's row goes to its own range offsets[i] ..
+                    // offsets[i + 1] (a particle lies in one unit, and its count is the one the
+                    // offsets were summed from), inside the `total` slots reserved above.
+                    unsafe { dest.write(offsets[i as usize], row) };
+                    at += count;
+                }
+            }
+        };
+        #[cfg(feature = "parallel")]
+        {
+            use rayon::prelude::*;
+            units.par_iter().enumerate().for_each(copy);
+        }
+        #[cfg(not(feature = "parallel"))]
+        units.iter().enumerate().for_each(copy);
+        // SAFETY: every slot 0 .. total was written above: the rows' ranges tile it.
+        unsafe { out.indices.set_len(total) };
+        debug_assert_eq!(cell_ordered().count(), points.len());
+    }
+
     /// Cell sizes for a largest radius `r_max`.
     fn cell_sizes(&self, r_max: f64) -> [f64; D] {
         let mut c = [r_max / self.cells_per_radius as f64; D];
@@ -207,7 +378,7 @@ impl<T: Real, const D: usize> CellList<T, D> {
         let n = points.len();
         self.cell_of.clear();
         self.cell_of.extend(points.iter().map(|p| grid.key(p)));
-        let dense = grid.total <= (2 * n as u64 + 1024).min(u32::MAX as u64 - 1);
+        let dense = grid.indexes_densely(n);
         self.order.clear();
         self.order.resize(n, 0);
         if dense {
@@ -277,18 +448,38 @@ where
         out: &mut NeighborList,
     ) -> Result<(), NeighborError> {
         let r_max = validate(points, radius)?;
-        let grid = Grid::new(points, self.cell_sizes(r_max.to_f64()))?;
+        let (lo, hi) = bounds(points);
+        // Margins for the rounding of the predicate in T (a few ulps of r) and of the cell
+        // arithmetic in f64, on exact copies of the coordinates.
+        let rel = 64.0 * T::EPSILON.to_f64();
+        // The block scan, for one query radius for all (`Predicate::query_radius`): a pair
+        // within r_max lies within one cell on every axis when the cells are a margin wider
+        // (the cell coordinates (x − lo) / side are computed to a few ulps of the coordinates).
+        let block_radius = match (mode, radius) {
+            (_, Radius::Uniform(r)) => Some((Some(r), &[][..])),
+            (SearchMode::Symmetric, Radius::PerParticle(r)) => Some((None, r)),
+            (SearchMode::Gather, Radius::PerParticle(_)) => None,
+        };
+        if let (true, Some((uniform, radii))) = (self.blocks, block_radius) {
+            let extent = (0..D).fold(0.0_f64, |e, k| e.max(lo[k].abs()).max(hi[k].abs()));
+            let side = r_max.to_f64() * (1.0 + rel) + 1e-12 * extent;
+            let grid = Grid::from_bounds(lo, hi, [side; D])?;
+            if grid.indexes_densely(points.len()) {
+                let dense = self.bucket(points, &grid);
+                debug_assert!(dense);
+                self.block_scan(points, &grid, uniform, radii, rows, out);
+                return Ok(());
+            }
+        }
+        let grid = Grid::from_bounds(lo, hi, self.cell_sizes(r_max.to_f64()))?;
         let dense = self.bucket(points, &grid);
-
-        // Pruning runs in f64 on exact copies of the coordinates; the margin covers the
-        // rounding of the predicate in T (a few ulps of r) and of the cell arithmetic.
+        // Pruning runs in f64 against cell boundaries up to the grid's far corner.
         let mut extent = 0.0_f64;
         for k in 0..D {
             extent = extent
                 .max(grid.origin[k].abs())
                 .max((grid.origin[k] + grid.dims[k] as f64 * grid.cell[k]).abs());
         }
-        let rel = 64.0 * T::EPSILON.to_f64();
         let abs = 1e-12 * extent;
 
         let pred = Predicate { radius, mode };

@@ -91,16 +91,31 @@ where
                 mode
             );
         }
+        // The default: the block scan in symmetric mode, the per-query scan for gather rows.
+        let cells = CellList::new().find(&x, radius, mode).unwrap();
+        prop_assert_eq!(&cells, &expected, "cell list (default), {:?}", mode);
         let tree = KdTreeSearch::new().find(&x, radius, mode).unwrap();
         prop_assert_eq!(&tree, &expected, "kd-tree, {:?}", mode);
         if mode == SearchMode::Symmetric {
             prop_assert!(brute.is_symmetric());
         }
-        // A uniform radius gives a symmetric gather list.
+        // One radius (the block scan in both modes): the definition's list, symmetric.
+        let same = vec![r[0]; x.len()];
+        let expected = definition(&x, &same, mode);
         let uniform = CellList::new()
-            .find(&x, Radius::Uniform(r[0]), SearchMode::Gather)
+            .find(&x, Radius::Uniform(r[0]), mode)
             .unwrap();
+        prop_assert_eq!(&uniform, &expected, "cell list (one radius), {:?}", mode);
         prop_assert!(uniform.is_symmetric());
+        let per_query = CellList::with_cells_per_radius(2)
+            .find(&x, Radius::Uniform(r[0]), mode)
+            .unwrap();
+        prop_assert_eq!(
+            &per_query,
+            &expected,
+            "cell list (one radius, per query), {:?}",
+            mode
+        );
     }
     Ok(())
 }
