@@ -244,8 +244,10 @@ impl<T: Real, const D: usize> CellList<T, D> {
     /// The order in which this cell list stores particles for a search of largest radius
     /// `r_max`: cells in row-major order (the last axis fastest), within a cell by index.
     ///
-    /// When the particles are already in this order, every neighbour row comes out of the scan
-    /// ascending and the final sort of each row reduces to a linear check.
+    /// This is the per-query scan's grid (cells of r/k across the rows): when the particles are
+    /// already in this order, every row of that scan comes out ascending and the final sort of
+    /// each row reduces to a linear check. The block scan of the default sorts each cell's
+    /// candidates whatever the order.
     pub fn cell_order(
         &mut self,
         points: &[SVector<T, D>],
@@ -363,7 +365,10 @@ impl<T: Real, const D: usize> CellList<T, D> {
         units.iter().enumerate().for_each(copy);
         // SAFETY: every slot 0 .. total was written above: the rows' ranges tile it.
         unsafe { out.indices.set_len(total) };
-        debug_assert_eq!(cell_ordered().count(), points.len());
+        debug_assert_eq!(
+            units.iter().map(|u| u.counts.len()).sum::<usize>(),
+            points.len()
+        );
     }
 
     /// Cell sizes for a largest radius `r_max`.

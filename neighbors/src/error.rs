@@ -9,9 +9,10 @@ pub enum NeighborError {
     /// The particle set is empty or has a non-finite coordinate.
     #[error(transparent)]
     Input(#[from] InputError),
-    /// A search radius is zero, negative, NaN or infinite.
+    /// A search radius is zero, negative, NaN, infinite, or so large that its square overflows
+    /// the scalar type (the predicate `d² ≤ r²` would then accept every pair).
     #[error(
-        "search radius {} is {value}; expected a finite value > 0",
+        "search radius {} is {value}; expected a finite value > 0 whose square is finite",
         index.map_or("(uniform)".to_string(), |i| format!("of particle {i}"))
     )]
     InvalidRadius {

@@ -17,7 +17,8 @@
 //!   other crate can share them; with `default-features = false` this crate depends on nalgebra
 //!   and thiserror only.
 //!
-//! Bad input (an empty set, a NaN coordinate, a radius that is zero, negative or not finite)
+//! Bad input (an empty set, a NaN coordinate, a radius that is zero, negative, not finite, or
+//! whose square overflows the scalar type)
 //! is a typed [`NeighborError`], never a panic.
 //!
 //! ```

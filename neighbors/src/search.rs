@@ -40,7 +40,8 @@ pub enum SearchMode {
 /// Every implementation returns the same [`NeighborList`] for the same input: neighbours within
 /// the radius (inclusive, `|x_i − x_j|² ≤ r²` evaluated in `T` as `Σ_k (x_j,k − x_i,k)²`),
 /// excluding the particle itself, sorted ascending. Inputs are validated first: an empty set, a
-/// non-finite coordinate or a radius that is not finite and positive is a [`NeighborError`].
+/// non-finite coordinate or a radius that is not finite and positive (or whose square overflows
+/// `T`) is a [`NeighborError`].
 ///
 /// ```
 /// use neighbors::{CellList, NeighborSearch, Radius, SearchMode};
@@ -106,7 +107,7 @@ pub(crate) fn validate<T: Real, const D: usize>(
             max: u32::MAX as usize,
         });
     }
-    let ok = |r: T| r.is_finite() && r > T::zero();
+    let ok = |r: T| r.is_finite() && r > T::zero() && (r * r).is_finite();
     match radius {
         Radius::Uniform(r) => {
             if !ok(r) {

@@ -30,8 +30,8 @@ pub fn avx2_available() -> bool {
     false
 }
 
-/// Whether AVX-512 builds may be used: [`avx2_available`], AVX-512 F and VL detected at run
-/// time, and not switched off by `PDSPH_NO_AVX512=1` (which leaves the AVX2 builds on, so that
+/// Whether AVX-512 builds may be used: [`avx2_available`], AVX-512 F and VL and POPCNT (which
+/// the builds' mask counts use) detected at run time, and not switched off by `PDSPH_NO_AVX512=1` (which leaves the AVX2 builds on, so that
 /// one binary compares the two). An AVX-512 build gives bitwise the results of the AVX2 and the
 /// portable builds beside it (a NaN's sign bit aside, which the AVX2 builds' masking may flip).
 pub fn avx512_available() -> bool {
@@ -43,6 +43,7 @@ pub fn avx512_available() -> bool {
         !off && avx2_available()
             && std::arch::is_x86_feature_detected!("avx512f")
             && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("popcnt")
     }
     #[cfg(not(target_arch = "x86_64"))]
     false

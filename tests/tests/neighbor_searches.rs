@@ -198,3 +198,83 @@ fn one_dimension() {
         assert_eq!(KdTreeSearch::new().find(&x, radius, mode).unwrap(), brute);
     }
 }
+
+/// The cell list's block scan over many work units (of about 1,024 particles each), with rows
+/// for a leading part of the points only (the rest as ghosts are), on one thread and on several:
+/// the brute-force list, in 1D, 2D and 3D, f32 and f64, both modes.
+fn block_scan_case<T: Real, const D: usize>(seed: u64)
+where
+    Dim<D>: DimOps<D>,
+{
+    let n = 5000;
+    let (x, r) = cloud::<T, D>(seed, n, false, 1.5);
+    for (radius, mode) in [
+        (Radius::Uniform(r[0]), SearchMode::Gather),
+        (Radius::PerParticle(&r), SearchMode::Symmetric),
+    ] {
+        let brute = BruteForce::new().find(&x, radius, mode).unwrap();
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let single = one.install(|| CellList::new().find(&x, radius, mode).unwrap());
+        let many = CellList::new().find(&x, radius, mode).unwrap();
+        assert_eq!(single, brute, "{} {D}D {mode:?}, one thread", T::NAME);
+        assert_eq!(many, brute, "{} {D}D {mode:?}", T::NAME);
+        let rows = n - 700;
+        let mut cut = NeighborList::new();
+        CellList::new()
+            .find_rows_into(&x, radius, mode, rows, &mut cut)
+            .unwrap();
+        assert_eq!(cut.len(), rows);
+        for i in 0..rows {
+            assert_eq!(
+                cut.neighbors(i),
+                brute.neighbors(i),
+                "{} {D}D {mode:?} row {i}",
+                T::NAME
+            );
+        }
+    }
+}
+
+#[test]
+fn the_block_scan_over_many_units_agrees_with_brute_force() {
+    block_scan_case::<f64, 3>(11);
+    block_scan_case::<f32, 3>(12);
+    block_scan_case::<f64, 2>(13);
+    block_scan_case::<f32, 2>(14);
+    block_scan_case::<f64, 1>(15);
+}
+
+/// A radius whose square overflows the scalar type would make `d² ≤ r²` accept every pair,
+/// farther than any cell reaches: every search refuses it, naming the radius.
+#[test]
+fn a_radius_whose_square_overflows_is_refused() {
+    let x: Vec<SVector<f64, 2>> = (0..6)
+        .map(|i| SVector::<f64, 2>::new(i as f64 * 1.0e155, 0.0))
+        .collect();
+    let y: Vec<SVector<f32, 2>> = (0..6)
+        .map(|i| SVector::<f32, 2>::new(i as f32 * 1.0e20, 0.0))
+        .collect();
+    let searches_f64: [&mut dyn NeighborSearch<f64, 2>; 3] = [
+        &mut BruteForce::new(),
+        &mut CellList::new(),
+        &mut KdTreeSearch::new(),
+    ];
+    for s in searches_f64 {
+        let e = s
+            .find(&x, Radius::Uniform(2.0e154), SearchMode::Gather)
+            .unwrap_err();
+        assert!(e.to_string().contains("square is finite"), "{e}");
+        // The largest radius whose square is finite is accepted.
+        assert!(
+            s.find(&x, Radius::Uniform(1.0e154), SearchMode::Gather)
+                .is_ok()
+        );
+    }
+    let e = CellList::new()
+        .find(&y, Radius::Uniform(2.0e19_f32), SearchMode::Symmetric)
+        .unwrap_err();
+    assert!(e.to_string().contains("square is finite"), "{e}");
+}

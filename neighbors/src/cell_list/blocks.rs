@@ -121,6 +121,7 @@ impl<T: Real, const D: usize> Shared<'_, T, D> {
             let b = self.start[(base + hi_last) as usize + 1] as usize;
             cand.ids.extend_from_slice(&self.order[a..b]);
         }
+        // Stable: it merges the cells' ascending runs (faster here than the unstable sort).
         cand.ids.sort();
         let n = cand.ids.len();
         let stride = n.div_ceil(PAD) * PAD;
