@@ -317,18 +317,12 @@ impl<T: Real, const D: usize> CellList<T, D> {
         let rows = rows.min(points.len());
         let order = &self.order;
         let units = &self.units[..n_units];
-        let cell_ordered = || {
-            units
-                .iter()
-                .flat_map(|u| u.counts.iter())
-                .zip(order)
-                .map(|(&count, &i)| (i as usize, count as usize))
-        };
         out.offsets.clear();
         out.offsets.resize(rows + 1, 0);
-        for (i, count) in cell_ordered() {
-            if i < rows {
-                out.offsets[i + 1] = count;
+        let counts = units.iter().flat_map(|u| u.counts.iter());
+        for (&count, &i) in counts.zip(order) {
+            if (i as usize) < rows {
+                out.offsets[i as usize + 1] = count as usize;
             }
         }
         for i in 0..rows {
