@@ -60,4 +60,4 @@ pub use list::NeighborList;
 pub use reorder::{Permutation, morton_order};
 pub use scalar::Real;
 pub use search::{AnySearch, NeighborSearch, Radius, SearchMethod, SearchMode};
-pub use tensor::{Dim, DimOps, rcond};
+pub use tensor::{Dim, DimOps, rcond, rcond_of_inverse};

@@ -82,12 +82,19 @@ where
     Dim<D>: DimOps<D>,
 {
     match Dim::<D>::inverse(a) {
-        Some(inv) => {
-            let r = T::one() / (a.norm() * inv.norm());
-            if r.is_finite() { r } else { T::zero() }
-        }
+        Some(inv) => rcond_of_inverse(a, &inv),
         None => T::zero(),
     }
+}
+
+/// [`rcond`] of `a` from its inverse `inv` (`Dim::inverse(a)`, already at hand), without
+/// inverting again: `1 / (‖A‖ ‖A⁻¹‖)`, or zero if that is not finite.
+pub fn rcond_of_inverse<T: Real, const D: usize>(
+    a: &SMatrix<T, D, D>,
+    inv: &SMatrix<T, D, D>,
+) -> T {
+    let r = T::one() / (a.norm() * inv.norm());
+    if r.is_finite() { r } else { T::zero() }
 }
 
 #[inline(always)]
@@ -227,6 +234,15 @@ mod tests {
         assert_eq!(rcond(&Matrix3::<f64>::zeros()), 0.0);
         let rank1 = Matrix3::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 3.0, 6.0, 9.0_f64);
         assert!(rcond(&rank1) < 1e-12);
+        // From the inverse at hand: the same bits, and 1 / (‖A‖ ‖A⁻¹‖) = 1/3 for A = 2I.
+        let inv = Dim::<3>::inverse(&a).unwrap();
+        assert_eq!(rcond_of_inverse(&a, &inv).to_bits(), rcond(&a).to_bits());
+        let two = Matrix3::<f64>::identity() * 2.0;
+        let r = rcond_of_inverse(&two, &Dim::<3>::inverse(&two).unwrap());
+        assert!((r - 1.0 / 3.0).abs() < 1e-15, "{r}");
+        // A non-finite product gives zero, as `rcond` does.
+        let huge = Matrix3::<f64>::identity() * 1e300;
+        assert_eq!(rcond_of_inverse(&huge, &(Matrix3::identity() * 1e300)), 0.0);
     }
 
     #[test]

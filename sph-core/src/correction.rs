@@ -17,7 +17,7 @@
 use crate::{Kernel, SphError};
 use nalgebra::{SMatrix, SVector};
 use neighbors::{
-    Dim, DimOps, NeighborList, Real, check_len, check_positions, check_positive, rcond,
+    Dim, DimOps, NeighborList, Real, check_len, check_positions, check_positive, rcond_of_inverse,
 };
 
 /// Checks per-particle arrays against the number of positions.
@@ -71,8 +71,9 @@ pub struct CorrectionInverses<T: Real, const D: usize> {
     pub fallback: Vec<u32>,
 }
 
-/// Inverts each M_A; where its reciprocal condition number ([`rcond`], Frobenius norm) is below
-/// `rcond_min`, the particle falls back to the uncorrected gradient (M⁻¹ = I) and is listed.
+/// Inverts each M_A; where its reciprocal condition number ([`rcond`](neighbors::rcond),
+/// Frobenius norm) is below `rcond_min`, the particle falls back to the uncorrected gradient
+/// (M⁻¹ = I) and is listed.
 ///
 /// A particle with too few or coplanar neighbours (a free-surface corner, an isolated
 /// particle) has a singular M; correcting with a near-singular inverse would amplify noise
@@ -89,7 +90,7 @@ where
         .iter()
         .enumerate()
         .map(|(a, ma)| match Dim::<D>::inverse(ma) {
-            Some(inv) if rcond(ma) >= rcond_min => inv,
+            Some(inv) if rcond_of_inverse(ma, &inv) >= rcond_min => inv,
             _ => {
                 fallback.push(a as u32);
                 SMatrix::<T, D, D>::identity()

@@ -77,7 +77,7 @@ use boundary::Ghosts;
 use burn::BurnState;
 use nalgebra::{SMatrix, SVector};
 use neighbors::{
-    CellList, Dim, DimOps, NeighborList, NeighborSearch, Radius, Real, SearchMode, rcond,
+    CellList, Dim, DimOps, NeighborList, NeighborSearch, Radius, Real, SearchMode, rcond_of_inverse,
 };
 use pairs::Pairs;
 use rayon::prelude::*;
@@ -1408,7 +1408,11 @@ where
                     m += e;
                 }
                 let inv = match Dim::<D>::inverse(&m) {
-                    Some(inv) if rcond(&m) >= rcond_min && inv.norm() <= inv_max => Some(inv),
+                    Some(inv)
+                        if rcond_of_inverse(&m, &inv) >= rcond_min && inv.norm() <= inv_max =>
+                    {
+                        Some(inv)
+                    }
                     _ => None,
                 };
                 *fb = inv.is_none();
