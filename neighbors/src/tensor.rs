@@ -240,9 +240,9 @@ mod tests {
         let two = Matrix3::<f64>::identity() * 2.0;
         let r = rcond_of_inverse(&two, &Dim::<3>::inverse(&two).unwrap());
         assert!((r - 1.0 / 3.0).abs() < 1e-15, "{r}");
-        // A non-finite product gives zero, as `rcond` does.
-        let huge = Matrix3::<f64>::identity() * 1e300;
-        assert_eq!(rcond_of_inverse(&huge, &(Matrix3::identity() * 1e300)), 0.0);
+        // A non-finite ratio gives zero: the product of the norms underflows to 0 (1/0 = inf).
+        let tiny = Matrix3::<f64>::identity() * 1e-200;
+        assert_eq!(rcond_of_inverse(&tiny, &tiny), 0.0);
     }
 
     #[test]
