@@ -1225,26 +1225,18 @@ where
         if self.list_is_stale() {
             self.rebuild()?;
         }
-        // 3. Geometry of the packed neighbour data.
-        {
-            let st = &self.state;
-            let kernel = &self.kernel;
+        // 3. The packed neighbour data, the density, the burn fraction and the equation of
+        // state: per particle its record's geometry, p and c, then the record's rest. Under
+        // continuity density ρ is known and one pass does all three; summation density needs
+        // every record's geometry before any density, so the geometry has its own pass there.
+        let summation = self.cfg.density == DensityForm::Summation;
+        if summation {
+            let (st, kernel) = (&self.state, &self.kernel);
             self.nb[..n]
                 .par_iter_mut()
                 .enumerate()
                 .with_min_len(MIN_LEN)
-                .for_each(|(i, b)| {
-                    b.x = st.x[i];
-                    b.v = st.v[i];
-                    b.m = st.m[i];
-                    b.h = st.h[i];
-                    b.inv_h = T::one() / st.h[i];
-                    let support = kernel.support_radius(st.h[i]);
-                    b.s2 = support * support;
-                });
-        }
-        // 4. Summation density.
-        if self.cfg.density == DensityForm::Summation {
+                .for_each(|(i, b)| pack_geometry(b, st, kernel, i));
             self.fill_ghosts();
             let (nb, list, kernel) = (&self.nb, &self.pairs, &self.kernel);
             self.state
@@ -1262,20 +1254,27 @@ where
                     *rho = s;
                 });
         }
-        // 5. Burn fraction, equation of state.
         if let Some(b) = &mut self.burn {
             b.update(self.time, &self.state.rho);
         }
-        {
-            let st = &self.state;
-            let eos = &self.eos;
+        let vol = self.cfg.form == PressureForm::Volume;
+        let bad = {
+            let (st, kernel, eos) = (&self.state, &self.kernel, &self.eos);
             let burn = self.burn.as_ref().map(|b| b.fraction.as_slice());
-            (self.p.par_iter_mut(), self.c.par_iter_mut())
+            (
+                self.nb[..n].par_iter_mut(),
+                self.p.par_iter_mut(),
+                self.c.par_iter_mut(),
+            )
                 .into_par_iter()
                 .enumerate()
                 .with_min_len(MIN_LEN)
-                .for_each(|(i, (p, c))| {
-                    let (pi, c2) = eos.pressure_and_sound_speed2(st.rho[i], st.e[i]);
+                .filter_map(|(i, (b, p, c))| {
+                    if !summation {
+                        pack_geometry(b, st, kernel, i);
+                    }
+                    let rho = st.rho[i];
+                    let (pi, c2) = eos.pressure_and_sound_speed2(rho, st.e[i]);
                     *p = match burn {
                         Some(f) => f[i] * pi,
                         None => pi,
@@ -1286,55 +1285,42 @@ where
                     } else {
                         -T::one()
                     };
-                });
-            if let Some(i) = self
-                .c
-                .par_iter()
-                .position_first(|c| !(*c >= T::zero() && c.is_finite()))
-            {
-                let (rho, e) = (st.rho[i], st.e[i]);
-                if !(rho.is_finite() && rho > T::zero()) {
-                    return Err(SphError::NonFinite {
-                        field: "density",
-                        index: i,
-                        step: self.step,
-                        time: self.time,
-                    });
-                }
-                if !e.is_finite() {
-                    return Err(SphError::NonFinite {
-                        field: "specific internal energy",
-                        index: i,
-                        step: self.step,
-                        time: self.time,
-                    });
-                }
-                return Err(SphError::NonPhysicalSoundSpeed {
-                    eos: self.eos.name(),
-                    params: self.eos.describe(),
-                    index: i,
-                    rho: rho.to_f64(),
-                    e: e.to_f64(),
-                    c2: self.eos.sound_speed2(rho, e).to_f64(),
-                });
-            }
-        }
-        let vol = self.cfg.form == PressureForm::Volume;
-        {
-            let st = &self.state;
-            let (p, c) = (&self.p, &self.c);
-            self.nb[..n]
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(MIN_LEN)
-                .for_each(|(i, b)| {
-                    let rho = st.rho[i];
                     b.rho = rho;
                     b.vol = b.m / rho;
-                    b.pr = if vol { p[i] } else { p[i] / (rho * rho) };
+                    b.pr = if vol { *p } else { *p / (rho * rho) };
                     b.wpr = if vol { b.vol * b.pr } else { b.m * b.pr };
-                    b.c = c[i];
+                    b.c = *c;
+                    (!(*c >= T::zero() && c.is_finite())).then_some(i)
+                })
+                .min()
+        };
+        if let Some(i) = bad {
+            let st = &self.state;
+            let (rho, e) = (st.rho[i], st.e[i]);
+            if !(rho.is_finite() && rho > T::zero()) {
+                return Err(SphError::NonFinite {
+                    field: "density",
+                    index: i,
+                    step: self.step,
+                    time: self.time,
                 });
+            }
+            if !e.is_finite() {
+                return Err(SphError::NonFinite {
+                    field: "specific internal energy",
+                    index: i,
+                    step: self.step,
+                    time: self.time,
+                });
+            }
+            return Err(SphError::NonPhysicalSoundSpeed {
+                eos: self.eos.name(),
+                params: self.eos.describe(),
+                index: i,
+                rho: rho.to_f64(),
+                e: e.to_f64(),
+                c2: self.eos.sound_speed2(rho, e).to_f64(),
+            });
         }
         self.fill_ghosts();
         // 6. The entries within reach, once for both pair loops.
@@ -1673,6 +1659,23 @@ impl<T: Real, const D: usize, K: Kernel<T, D>> RateContext<'_, T, D, K> {
         out.mu = mu_max;
         out
     }
+}
+
+/// The geometry of particle `i`'s packed record: x, v, m, h, 1/h and (κ h)².
+#[inline(always)]
+fn pack_geometry<T: Real, const D: usize, K: Kernel<T, D>>(
+    b: &mut Nb<T, D>,
+    st: &GasParticles<T, D>,
+    kernel: &K,
+    i: usize,
+) {
+    b.x = st.x[i];
+    b.v = st.v[i];
+    b.m = st.m[i];
+    b.h = st.h[i];
+    b.inv_h = T::one() / st.h[i];
+    let support = kernel.support_radius(st.h[i]);
+    b.s2 = support * support;
 }
 
 /// a · b as ((a₀ b₀ + a₁ b₁) + a₂ b₂) (the AVX2 builds' order).
