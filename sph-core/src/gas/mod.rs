@@ -1348,15 +1348,13 @@ where
                 }
             };
         }
-        pass!(
+        let bad = pass!(
             true true true true, true true true false, true true false true, true true false false,
             true false true true, true false true false, true false false true, true false false false,
             false true true true, false true true false, false true false true, false true false false,
             false false true true, false false true false, false false false true, false false false false
         );
-        if let Some(i) = self.rates.par_iter().position_first(|r| {
-            !(r.drho.is_finite() && r.de.is_finite() && r.acc.iter().all(|a| a.is_finite()))
-        }) {
+        if let Some(i) = bad {
             return Err(SphError::NonFinite {
                 field: "rates (acceleration, density or energy rate)",
                 index: i,
@@ -1414,9 +1412,10 @@ where
             .for_each(|(k, q)| *q = gh.tensor(k, &real_q[gh.src[k] as usize]));
     }
 
+    /// The rates of every particle; returns the first whose rates are not finite.
     fn rates_pass<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
         &mut self,
-    ) {
+    ) -> Option<usize> {
         let (alpha, beta, eps) = self
             .cfg
             .viscosity
@@ -1443,9 +1442,14 @@ where
             .par_iter_mut()
             .enumerate()
             .with_min_len(MIN_LEN)
-            .for_each(|(a, out)| {
-                *out = ctx.rates_dispatch::<CORR, VARH, VISC, VOL>(list.within(a), a);
-            });
+            .filter_map(|(a, out)| {
+                let r = ctx.rates_dispatch::<CORR, VARH, VISC, VOL>(list.within(a), a);
+                *out = r;
+                let finite =
+                    r.drho.is_finite() && r.de.is_finite() && r.acc.iter().all(|a| a.is_finite());
+                (!finite).then_some(a)
+            })
+            .min()
     }
 }
 
@@ -1836,5 +1840,37 @@ fn advance<T: Real>(q: T, rate: T, dt: T) -> T {
     } else {
         let x = -dq / q;
         q * half * (T::one() - x - x).exp()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{CubicSpline, IdealGas};
+    use neighbors::lattice;
+
+    /// A state that goes bad in the middle of the particle range is reported at that particle
+    /// (the packing pass's min-reduction, like a first-position search), with the field named.
+    #[test]
+    fn a_bad_particle_is_named_by_its_index() {
+        let x = lattice::cell_centred::<f64, 2>([10, 10], 0.1, [0.0; 2]);
+        let gas = GasParticles::uniform(x, 0.1, 1.0, 2.5, 1.2);
+        let eos = IdealGas::new(1.4).unwrap();
+        let mut s = GasSolver::new(CubicSpline, eos, gas, GasConfig::default()).unwrap();
+        s.step().unwrap();
+        s.internal_energy_mut()[57] = f64::NAN;
+        s.internal_energy_mut()[83] = f64::NAN;
+        let e = s.evaluate_rates().unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SphError::NonFinite {
+                    field: "specific internal energy",
+                    index: 57,
+                    ..
+                }
+            ),
+            "{e}"
+        );
     }
 }
