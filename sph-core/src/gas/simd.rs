@@ -293,6 +293,39 @@ fn q4(q: &[Matrix3<f64>], j: &[u32; 4]) -> [[__m256d; 3]; 3] {
     ]
 }
 
+/// Prefetches into L1 the records (both cache lines) and q of the `n` entries of `within` from
+/// `at` on, if there are any: the rate pass's loads are gathers from records spread through
+/// memory, and a gas that has mixed numbers neighbours less contiguously than a lattice
+/// (`examples/gas_order.rs`); the AVX builds ask for their records two groups of eight (AVX-512)
+/// or four groups of four (AVX2) ahead. A hint only: the results do not change.
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(super) fn prefetch_records(
+    nb: &[Nb<f64, 3>],
+    q: &[Matrix3<f64>],
+    within: &[u32],
+    at: usize,
+    n: usize,
+) {
+    let Some(ahead) = within.get(at..) else {
+        return;
+    };
+    for &j in ahead.iter().take(n) {
+        let j = j as usize;
+        if let (Some(r), Some(m)) = (nb.get(j), q.get(j)) {
+            let r = (r as *const Nb<f64, 3>).cast::<i8>();
+            let m = m.as_ptr().cast::<i8>();
+            // A record is two aligned cache lines; q's nine f64 (72 bytes, 8-aligned) lie in
+            // the lines of its first byte and of its byte 64. `wrapping_add`: the pointers are
+            // never read through.
+            _mm_prefetch::<_MM_HINT_T0>(r);
+            _mm_prefetch::<_MM_HINT_T0>(r.wrapping_add(64));
+            _mm_prefetch::<_MM_HINT_T0>(m);
+            _mm_prefetch::<_MM_HINT_T0>(m.wrapping_add(64));
+        }
+    }
+}
+
 /// See `RateContext::rates` (the portable build), operation for operation.
 #[target_feature(enable = "avx2")]
 fn rates_avx2<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: bool>(
@@ -317,7 +350,8 @@ fn rates_avx2<const CORR: bool, const VARH: bool, const VISC: bool, const VOL: b
     let (mut s, mut fb, mut fv) = ([zero; 3], [zero; 3], [zero; 3]);
     let mut heat = zero;
     let mut mu_max = zero;
-    for g in within.chunks(4) {
+    for (gi, g) in within.chunks(4).enumerate() {
+        prefetch_records(nb, ctx.q, within, (gi + 4) * 4, 4);
         let (j, valid) = group(g, a);
         let j = &j;
         let [x0, x1, x2, s2_b] = record4::<0>(nb, j);

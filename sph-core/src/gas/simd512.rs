@@ -12,7 +12,7 @@
 //! add or subtract of AVX-512 VL, which leaves the accumulator's lane as it was — as the AVX2
 //! build's subtraction of a term masked to +0 does.
 
-use super::simd::lane_sum;
+use super::simd::{lane_sum, prefetch_records};
 use super::{Nb, Rate, RateContext, RateSums, within_reach};
 use crate::CubicSpline;
 use crate::kernel::avx512::{cubic_spline_dw_dr_over_r, cubic_spline_w_unit};
@@ -328,7 +328,8 @@ pub(super) fn rates_avx512<
     let (mut s, mut fb, mut fv) = ([zero; 3], [zero; 3], [zero; 3]);
     let mut heat = zero;
     let mut mu_max = _mm512_setzero_pd();
-    for g in within.chunks(8) {
+    for (gi, g) in within.chunks(8).enumerate() {
+        prefetch_records(nb, ctx.q, within, (gi + 2) * 8, 8);
         let (j, valid) = group(g, a);
         let j = &j;
         let [x0, x1, x2, s2_b] = record8::<0>(nb, j);
