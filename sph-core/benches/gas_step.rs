@@ -9,40 +9,14 @@
 //!
 //! `cargo bench -p sph-core --bench gas_step`; figures in docs/benchmarks.md.
 
+mod common;
+
+use common::{config, shear_gas};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use nalgebra::SVector;
-use neighbors::{Real, lattice};
-use sph_core::gas::{Boundary, GasConfig, GasParticles, GasSolver, GradientForm};
+use neighbors::Real;
+use sph_core::gas::{GasConfig, GasSolver, GradientForm};
 use sph_core::{CubicSpline, IdealGas};
 use std::time::Duration;
-
-const SIDE: usize = 30;
-
-fn gas<T: Real>() -> GasParticles<T, 3> {
-    let dx = 1.0 / SIDE as f64;
-    let x = lattice::cell_centred::<T, 3>([SIDE; 3], dx, [0.0; 3]);
-    let mut g = GasParticles::uniform(x, dx, 1.0, 2.5, 1.2);
-    let c = (1.4f64 * 0.4 * 2.5).sqrt();
-    let tau = 2.0 * std::f64::consts::PI;
-    for (x, v) in g.x.iter().zip(g.v.iter_mut()) {
-        let p = x.map(|c| c.to_f64());
-        *v = SVector::<T, 3>::new(
-            T::c(0.1 * c * (tau * p[1]).sin()),
-            T::c(0.1 * c * (tau * p[2]).sin()),
-            T::c(0.1 * c * (tau * p[0]).sin()),
-        );
-    }
-    g
-}
-
-fn config(gradient: GradientForm, skin: f64) -> GasConfig {
-    GasConfig {
-        gradient,
-        skin,
-        boundaries: vec![Boundary::Periodic { lo: 0.0, hi: 1.0 }; 3],
-        ..Default::default()
-    }
-}
 
 fn bench_variant<T: Real>(
     c: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
@@ -52,7 +26,7 @@ fn bench_variant<T: Real>(
     let mut s = GasSolver::new(
         CubicSpline,
         IdealGas::<T>::new(1.4).unwrap(),
-        gas::<T>(),
+        shear_gas::<T>(),
         cfg,
     )
     .unwrap();

@@ -10,31 +10,14 @@
 //! ```text
 //! cargo run --release -p sph-core --example gas_order -- [EVOLVE=600] [ROUNDS=15] [STEPS=7]
 //! ```
-use nalgebra::SVector;
-use neighbors::{Real, lattice, morton_order};
-use sph_core::gas::{Boundary, GasConfig, GasParticles, GasSolver, GradientForm};
+#[path = "../benches/common/mod.rs"]
+mod common;
+
+use common::{config, shear_gas};
+use neighbors::morton_order;
+use sph_core::gas::{GasParticles, GasSolver, GradientForm};
 use sph_core::{CubicSpline, IdealGas};
 use std::time::Instant;
-
-const SIDE: usize = 30;
-
-/// The benchmark's gas (sph-core/benches/gas_step.rs).
-fn lattice_gas<T: Real>() -> GasParticles<T, 3> {
-    let dx = 1.0 / SIDE as f64;
-    let x = lattice::cell_centred::<T, 3>([SIDE; 3], dx, [0.0; 3]);
-    let mut g = GasParticles::uniform(x, dx, 1.0, 2.5, 1.2);
-    let c = (1.4f64 * 0.4 * 2.5).sqrt();
-    let tau = 2.0 * std::f64::consts::PI;
-    for (x, v) in g.x.iter().zip(g.v.iter_mut()) {
-        let p = x.map(|c| c.to_f64());
-        *v = SVector::<T, 3>::new(
-            T::c(0.1 * c * (tau * p[1]).sin()),
-            T::c(0.1 * c * (tau * p[2]).sin()),
-            T::c(0.1 * c * (tau * p[0]).sin()),
-        );
-    }
-    g
-}
 
 /// Particle k of the result is particle `src[k]` of `p`.
 fn renumbered(p: &GasParticles<f64, 3>, src: &[u32]) -> GasParticles<f64, 3> {
@@ -66,21 +49,16 @@ fn main() {
         .num_threads(2)
         .build_global()
         .expect("the first thread pool");
-    let cfg = GasConfig {
-        gradient: GradientForm::Corrected,
-        skin: 0.15,
-        boundaries: vec![Boundary::Periodic { lo: 0.0, hi: 1.0 }; 3],
-        ..Default::default()
-    };
+    let cfg = config(GradientForm::Corrected, 0.15);
     let new = |g: GasParticles<f64, 3>| -> Solver {
         GasSolver::new(CubicSpline, IdealGas::new(1.4).unwrap(), g, cfg.clone()).unwrap()
     };
-    let mut evolved = new(lattice_gas());
+    let mut evolved = new(shear_gas());
     for _ in 0..evolve {
         evolved.step().unwrap();
     }
     let p = evolved.particles().clone();
-    let fresh = lattice_gas::<f64>();
+    let fresh = shear_gas::<f64>();
     let identity: Vec<u32> = (0..p.len() as u32).collect();
     let morton = morton_order(&p.x).unwrap();
     let mut x_evolved = fresh.clone();

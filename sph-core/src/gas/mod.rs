@@ -1323,7 +1323,7 @@ where
             });
         }
         self.fill_ghosts();
-        // 6. The entries within reach, once for both pair loops.
+        // 4. The entries within reach, once for both pair loops.
         let var_h = !matches!(self.cfg.smoothing, SmoothingLength::Fixed)
             || self.state.h.iter().any(|&h| h != self.state.h[0]);
         {
@@ -1334,12 +1334,12 @@ where
                 pairs.compact(&|a, row, out| within_reach_dispatch::<T, D, false>(nb, row, a, out));
             }
         }
-        // 7. Correction matrices.
+        // 5. Correction matrices.
         let corrected = self.cfg.gradient == GradientForm::Corrected;
         if corrected {
             self.corrections();
         }
-        // 8. Rates.
+        // 6. Rates.
         let visc = self.cfg.viscosity.is_some();
         macro_rules! pass {
             ($($c:literal $h:literal $v:literal $w:literal),*) => {
